@@ -1,0 +1,701 @@
+//! The safe FMI 2.0 Co-Simulation runtime: one [`Instance`] per `fmi2Instantiate`.
+
+use crate::logging::{Category, Logger};
+use crate::resource::resource_path;
+use crate::state::SavedState;
+use crate::table::{Access, Table, ValueKind};
+use crate::types::Status;
+use crate::{describe, FmiError, FmuModel};
+use model_description::Causality;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+/// The FMI 2.0 Co-Simulation states an instance can be in (`StartAndEnd` is the absence of
+/// an instance; `StepInProgress` never occurs because steps are synchronous).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MachineState {
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    StepCanceled,
+    Terminated,
+    Error,
+    Fatal,
+}
+
+use MachineState as S;
+
+/// Which calls are legal in which state: the table of FMI 2.0 section 4.2.4.
+mod allowed {
+    use super::S;
+    pub const SET_DEBUG_LOGGING: &[S] = &[
+        S::Instantiated,
+        S::InitializationMode,
+        S::StepComplete,
+        S::StepFailed,
+        S::StepCanceled,
+        S::Terminated,
+        S::Error,
+    ];
+    pub const SETUP_EXPERIMENT: &[S] = &[S::Instantiated];
+    pub const ENTER_INITIALIZATION: &[S] = &[S::Instantiated];
+    pub const EXIT_INITIALIZATION: &[S] = &[S::InitializationMode];
+    pub const TERMINATE: &[S] = &[S::StepComplete, S::StepFailed, S::StepCanceled];
+    pub const RESET: &[S] = &[
+        S::Instantiated,
+        S::InitializationMode,
+        S::StepComplete,
+        S::StepFailed,
+        S::StepCanceled,
+        S::Terminated,
+        S::Error,
+    ];
+    pub const GET: &[S] = &[
+        S::InitializationMode,
+        S::StepComplete,
+        S::StepFailed,
+        S::StepCanceled,
+        S::Terminated,
+        S::Error,
+    ];
+    pub const SET: &[S] = &[S::Instantiated, S::InitializationMode, S::StepComplete];
+    pub const FMU_STATE: &[S] = &[
+        S::Instantiated,
+        S::InitializationMode,
+        S::StepComplete,
+        S::StepFailed,
+        S::StepCanceled,
+        S::Terminated,
+        S::Error,
+    ];
+    pub const DIRECTIONAL_DERIVATIVE: &[S] = &[
+        S::InitializationMode,
+        S::StepComplete,
+        S::StepFailed,
+        S::StepCanceled,
+        S::Terminated,
+        S::Error,
+    ];
+    pub const SET_INPUT_DERIVATIVES: &[S] = &[S::Instantiated, S::InitializationMode, S::StepComplete];
+    pub const GET_OUTPUT_DERIVATIVES: &[S] =
+        &[S::StepComplete, S::StepFailed, S::StepCanceled, S::Terminated, S::Error];
+    pub const DO_STEP: &[S] = &[S::StepComplete];
+    pub const CANCEL_STEP: &[S] = &[];
+    pub const STATUS: &[S] = &[S::StepComplete, S::StepFailed, S::StepCanceled, S::Terminated];
+}
+
+/// Relative tolerance on `currentCommunicationPoint`: masters accumulate `t + h` in
+/// different ways, so the FMU's clock and the master's differ by a few ulps.
+const TIME_TOLERANCE: f64 = 1e-9;
+
+pub struct Instance<M: FmuModel> {
+    name: String,
+    guid: String,
+    logger: Logger,
+    table: Table<M>,
+    model: M,
+    state: MachineState,
+    time: f64,
+    start_time: f64,
+    stop_time: Option<f64>,
+    tolerance: Option<f64>,
+    last_successful_time: f64,
+    resource_dir: Option<PathBuf>,
+    /// FMU states handed to the master, keyed by the address the master holds. Keeping
+    /// them here (not behind raw pointers) means a pointer the master made up is refused
+    /// rather than dereferenced, and freeing the instance frees them all.
+    saved: HashMap<usize, Box<SavedState<M>>>,
+}
+
+fn model_error<E: std::error::Error + Send + Sync + 'static>(function: &'static str, time: f64, e: E) -> FmiError {
+    FmiError::Model {
+        function,
+        time,
+        source: Box::new(e),
+    }
+}
+
+impl<M: FmuModel> Instance<M> {
+    /// `fmi2Instantiate` after the C arguments are converted. Refuses a wrong GUID.
+    pub fn new(name: &str, guid: &str, resource_location: Option<&str>, logger: Logger) -> Result<Self, String> {
+        let expected = Self::expected_guid();
+        if guid != expected {
+            let message = format!(
+                "fmi2Instantiate: GUID {guid} does not match this binary's {expected}; the modelDescription.xml belongs to another build of {}",
+                M::MODEL_IDENTIFIER
+            );
+            logger.status(Status::Error, &message);
+            return Err(message);
+        }
+        let table = Table::<M>::new();
+        let problems = table.check();
+        if !problems.is_empty() {
+            let message = format!("fmi2Instantiate: inconsistent variable table: {}", problems.join("; "));
+            logger.status(Status::Fatal, &message);
+            return Err(message);
+        }
+        let resource_dir = resource_location.and_then(resource_path);
+        let instance = Instance {
+            name: name.to_string(),
+            guid: expected,
+            logger,
+            table,
+            model: M::new(),
+            state: S::Instantiated,
+            time: 0.0,
+            start_time: 0.0,
+            stop_time: None,
+            tolerance: None,
+            last_successful_time: 0.0,
+            resource_dir,
+            saved: HashMap::new(),
+        };
+        instance.logger.event(&format!(
+            "fmi2Instantiate: {} `{}` (GUID {}), resources {:?}",
+            M::MODEL_IDENTIFIER,
+            instance.name,
+            instance.guid,
+            instance.resource_dir
+        ));
+        Ok(instance)
+    }
+
+    /// The GUID this binary answers to, derived from the variable table.
+    pub fn expected_guid() -> String {
+        describe::<M>().guid().unwrap_or_default()
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub fn state(&self) -> MachineState {
+        self.state
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    pub fn logger(&self) -> &Logger {
+        &self.logger
+    }
+
+    /// Logs a refused call and turns it into its status. Refusals never change the
+    /// state: a bad argument loses nothing.
+    pub fn report(&self, result: Result<Status, FmiError>) -> Status {
+        match result {
+            Ok(status) => status,
+            Err(e) => {
+                let status = match e {
+                    FmiError::Unsupported { .. } | FmiError::Model { .. } => Status::Error,
+                    _ => Status::Error,
+                };
+                self.logger.status(status, &e.to_string());
+                status
+            }
+        }
+    }
+
+    /// A panic inside the model: the model may be half-updated, so only Reset (which
+    /// rebuilds it), SetFMUstate, the getters and FreeInstance stay useful.
+    pub fn on_panic(&mut self, function: &'static str, message: &str) {
+        self.state = S::Error;
+        self.logger.status(
+            Status::Error,
+            &format!("{function}: internal error (panic: {message}); the instance is in the Error state, call fmi2Reset to continue"),
+        );
+    }
+
+    fn require(&self, function: &'static str, allowed: &[MachineState]) -> Result<(), FmiError> {
+        if allowed.contains(&self.state) {
+            Ok(())
+        } else {
+            Err(FmiError::IllegalCall {
+                function,
+                state: self.state,
+            })
+        }
+    }
+
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Result<Status, FmiError> {
+        const F: &str = "fmi2SetDebugLogging";
+        self.require(F, allowed::SET_DEBUG_LOGGING)?;
+        if categories.is_empty() {
+            self.logger.set_all(on);
+            return Ok(Status::Ok);
+        }
+        let mut parsed = Vec::with_capacity(categories.len());
+        for name in categories {
+            let category = Category::from_name(name).ok_or_else(|| FmiError::InvalidArgument {
+                function: F,
+                message: format!(
+                    "unknown log category `{name}` (declared: {})",
+                    Category::ALL.map(|c| c.name()).join(", ")
+                ),
+            })?;
+            parsed.push(category);
+        }
+        for category in parsed {
+            self.logger.set(category, on);
+        }
+        Ok(Status::Ok)
+    }
+
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start_time: f64,
+        stop_time: Option<f64>,
+    ) -> Result<Status, FmiError> {
+        const F: &str = "fmi2SetupExperiment";
+        self.require(F, allowed::SETUP_EXPERIMENT)?;
+        if !start_time.is_finite() {
+            return Err(FmiError::InvalidArgument {
+                function: F,
+                message: format!("startTime = {start_time} is not finite"),
+            });
+        }
+        if let Some(stop) = stop_time {
+            if stop.is_nan() || stop < start_time {
+                return Err(FmiError::InvalidArgument {
+                    function: F,
+                    message: format!("stopTime = {stop} is before startTime = {start_time}"),
+                });
+            }
+        }
+        if let Some(tol) = tolerance {
+            if !(tol.is_finite() && tol > 0.0) {
+                return Err(FmiError::InvalidArgument {
+                    function: F,
+                    message: format!("tolerance = {tol} is not a positive number"),
+                });
+            }
+        }
+        self.tolerance = tolerance;
+        self.start_time = start_time;
+        self.stop_time = stop_time;
+        self.time = start_time;
+        self.last_successful_time = start_time;
+        Ok(Status::Ok)
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> Result<Status, FmiError> {
+        self.require("fmi2EnterInitializationMode", allowed::ENTER_INITIALIZATION)?;
+        self.state = S::InitializationMode;
+        Ok(Status::Ok)
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> Result<Status, FmiError> {
+        const F: &str = "fmi2ExitInitializationMode";
+        self.require(F, allowed::EXIT_INITIALIZATION)?;
+        self.model
+            .exit_initialization(self.start_time)
+            .map_err(|e| model_error(F, self.time, e))?;
+        self.state = S::StepComplete;
+        self.logger.event(&format!("{F}: initialized at t = {}", self.time));
+        Ok(Status::Ok)
+    }
+
+    pub fn terminate(&mut self) -> Result<Status, FmiError> {
+        self.require("fmi2Terminate", allowed::TERMINATE)?;
+        self.state = S::Terminated;
+        Ok(Status::Ok)
+    }
+
+    /// Back to the state right after instantiation: start values, time, every integrator
+    /// and random stream. Saved FMU states stay valid.
+    pub fn reset(&mut self) -> Result<Status, FmiError> {
+        self.require("fmi2Reset", allowed::RESET)?;
+        self.model = M::new();
+        self.state = S::Instantiated;
+        self.time = 0.0;
+        self.start_time = 0.0;
+        self.stop_time = None;
+        self.tolerance = None;
+        self.last_successful_time = 0.0;
+        self.logger.event("fmi2Reset: back to the instantiated state");
+        Ok(Status::Ok)
+    }
+
+    fn variable(&self, function: &'static str, kind: ValueKind, vr: u32) -> Result<&crate::Variable<M>, FmiError> {
+        self.table.lookup(kind, vr).ok_or(FmiError::UnknownValueReference {
+            function,
+            kind: match kind {
+                ValueKind::Real => "Real",
+                ValueKind::Integer => "Integer",
+                ValueKind::Boolean => "Boolean",
+            },
+            value_reference: vr,
+        })
+    }
+
+    pub fn get_real(&self, vrs: &[u32], values: &mut [f64]) -> Result<Status, FmiError> {
+        const F: &str = "fmi2GetReal";
+        self.require(F, allowed::GET)?;
+        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
+            let v = self.variable(F, ValueKind::Real, *vr)?;
+            if let Access::Real { get, .. } = &v.access {
+                let value = get(&self.model);
+                if !value.is_finite() {
+                    return Err(FmiError::NonFinite {
+                        function: F,
+                        name: v.name.clone(),
+                        value,
+                    });
+                }
+                *out = value;
+            }
+        }
+        Ok(Status::Ok)
+    }
+
+    pub fn get_integer(&self, vrs: &[u32], values: &mut [i32]) -> Result<Status, FmiError> {
+        const F: &str = "fmi2GetInteger";
+        self.require(F, allowed::GET)?;
+        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
+            if let Access::Integer { get, .. } = &self.variable(F, ValueKind::Integer, *vr)?.access {
+                *out = get(&self.model);
+            }
+        }
+        Ok(Status::Ok)
+    }
+
+    pub fn get_boolean(&self, vrs: &[u32], values: &mut [bool]) -> Result<Status, FmiError> {
+        const F: &str = "fmi2GetBoolean";
+        self.require(F, allowed::GET)?;
+        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
+            if let Access::Boolean { get, .. } = &self.variable(F, ValueKind::Boolean, *vr)?.access {
+                *out = get(&self.model);
+            }
+        }
+        Ok(Status::Ok)
+    }
+
+    /// This project's FMUs have no String variables: any reference is unknown.
+    pub fn get_string(&self, vrs: &[u32]) -> Result<Status, FmiError> {
+        const F: &str = "fmi2GetString";
+        self.require(F, allowed::GET)?;
+        match vrs.first() {
+            Some(&vr) => Err(FmiError::UnknownValueReference {
+                function: F,
+                kind: "String",
+                value_reference: vr,
+            }),
+            None => Ok(Status::Ok),
+        }
+    }
+
+    pub fn set_string(&mut self, vrs: &[u32]) -> Result<Status, FmiError> {
+        const F: &str = "fmi2SetString";
+        self.require(F, allowed::SET)?;
+        match vrs.first() {
+            Some(&vr) => Err(FmiError::UnknownValueReference {
+                function: F,
+                kind: "String",
+                value_reference: vr,
+            }),
+            None => Ok(Status::Ok),
+        }
+    }
+
+    fn check_settable(&self, function: &'static str, v: &crate::Variable<M>) -> Result<(), FmiError> {
+        let before_end = matches!(self.state, S::Instantiated | S::InitializationMode);
+        if v.is_settable(before_end) {
+            return Ok(());
+        }
+        Err(FmiError::NotSettable {
+            function,
+            name: v.name.clone(),
+            causality: v.causality.as_str(),
+            variability: v.variability.as_str(),
+            when: if matches!(v.causality, Causality::Parameter) {
+                "after initialization"
+            } else {
+                "by the master"
+            },
+        })
+    }
+
+    fn check_range(function: &'static str, v: &crate::Variable<M>, value: f64) -> Result<(), FmiError> {
+        let (min, max) = (v.min.unwrap_or(f64::NEG_INFINITY), v.max.unwrap_or(f64::INFINITY));
+        if value < min || value > max {
+            return Err(FmiError::OutOfRange {
+                function,
+                name: v.name.clone(),
+                value,
+                min,
+                max,
+            });
+        }
+        Ok(())
+    }
+
+    /// All values are checked before any is stored, so a refused call changes nothing.
+    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<Status, FmiError> {
+        const F: &str = "fmi2SetReal";
+        self.require(F, allowed::SET)?;
+        for (vr, &value) in vrs.iter().zip(values) {
+            let v = self.variable(F, ValueKind::Real, *vr)?;
+            self.check_settable(F, v)?;
+            if !value.is_finite() {
+                return Err(FmiError::NonFinite {
+                    function: F,
+                    name: v.name.clone(),
+                    value,
+                });
+            }
+            Self::check_range(F, v, value)?;
+        }
+        for (vr, &value) in vrs.iter().zip(values) {
+            if let Some(Access::Real { set: Some(set), .. }) =
+                self.table.lookup(ValueKind::Real, *vr).map(|v| &v.access)
+            {
+                set(&mut self.model, value);
+            }
+        }
+        Ok(Status::Ok)
+    }
+
+    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<Status, FmiError> {
+        const F: &str = "fmi2SetInteger";
+        self.require(F, allowed::SET)?;
+        for (vr, &value) in vrs.iter().zip(values) {
+            let v = self.variable(F, ValueKind::Integer, *vr)?;
+            self.check_settable(F, v)?;
+            Self::check_range(F, v, f64::from(value))?;
+        }
+        for (vr, &value) in vrs.iter().zip(values) {
+            if let Some(Access::Integer { set: Some(set), .. }) =
+                self.table.lookup(ValueKind::Integer, *vr).map(|v| &v.access)
+            {
+                set(&mut self.model, value);
+            }
+        }
+        Ok(Status::Ok)
+    }
+
+    pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Result<Status, FmiError> {
+        const F: &str = "fmi2SetBoolean";
+        self.require(F, allowed::SET)?;
+        for vr in vrs {
+            let v = self.variable(F, ValueKind::Boolean, *vr)?;
+            self.check_settable(F, v)?;
+        }
+        for (vr, &value) in vrs.iter().zip(values) {
+            if let Some(Access::Boolean { set: Some(set), .. }) =
+                self.table.lookup(ValueKind::Boolean, *vr).map(|v| &v.access)
+            {
+                set(&mut self.model, value);
+            }
+        }
+        Ok(Status::Ok)
+    }
+
+    fn snapshot(&self) -> SavedState<M> {
+        SavedState {
+            model: self.model.clone(),
+            machine_state: self.state,
+            time: self.time,
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            last_successful_time: self.last_successful_time,
+        }
+    }
+
+    fn keep(&mut self, state: Box<SavedState<M>>) -> usize {
+        let address = &*state as *const SavedState<M> as usize;
+        self.saved.insert(address, state);
+        address
+    }
+
+    fn saved_state(&self, function: &'static str, address: usize) -> Result<&SavedState<M>, FmiError> {
+        self.saved.get(&address).map(|b| &**b).ok_or_else(|| FmiError::State {
+            function,
+            message: format!(
+                "{address:#x} is not an FMU state of this instance (already freed, or from another instance)"
+            ),
+        })
+    }
+
+    /// `existing` is the master's `*FMUstate` on entry: one of ours is overwritten in place.
+    pub fn get_fmu_state(&mut self, existing: usize) -> Result<usize, FmiError> {
+        const F: &str = "fmi2GetFMUstate";
+        self.require(F, allowed::FMU_STATE)?;
+        let snapshot = self.snapshot();
+        if existing != 0 {
+            let slot = self.saved.get_mut(&existing).ok_or_else(|| FmiError::State {
+                function: F,
+                message: format!("*FMUstate = {existing:#x} is neither NULL nor an FMU state of this instance"),
+            })?;
+            **slot = snapshot;
+            return Ok(existing);
+        }
+        Ok(self.keep(Box::new(snapshot)))
+    }
+
+    pub fn set_fmu_state(&mut self, address: usize) -> Result<Status, FmiError> {
+        const F: &str = "fmi2SetFMUstate";
+        self.require(F, allowed::FMU_STATE)?;
+        let saved = self.saved_state(F, address)?.clone();
+        self.model = saved.model;
+        self.state = saved.machine_state;
+        self.time = saved.time;
+        self.start_time = saved.start_time;
+        self.stop_time = saved.stop_time;
+        self.last_successful_time = saved.last_successful_time;
+        Ok(Status::Ok)
+    }
+
+    pub fn free_fmu_state(&mut self, address: usize) -> Result<Status, FmiError> {
+        const F: &str = "fmi2FreeFMUstate";
+        self.require(F, allowed::FMU_STATE)?;
+        if address == 0 {
+            return Ok(Status::Ok);
+        }
+        self.saved
+            .remove(&address)
+            .map(|_| Status::Ok)
+            .ok_or_else(|| FmiError::State {
+                function: F,
+                message: format!("{address:#x} is not an FMU state of this instance"),
+            })
+    }
+
+    pub fn serialize_fmu_state(&self, function: &'static str, address: usize) -> Result<Vec<u8>, FmiError> {
+        self.require(function, allowed::FMU_STATE)?;
+        self.saved_state(function, address)?
+            .to_bytes(&self.guid)
+            .map_err(|message| FmiError::State { function, message })
+    }
+
+    pub fn deserialize_fmu_state(&mut self, bytes: &[u8], existing: usize) -> Result<usize, FmiError> {
+        const F: &str = "fmi2DeSerializeFMUstate";
+        self.require(F, allowed::FMU_STATE)?;
+        let state = SavedState::<M>::from_bytes(bytes, &self.guid)
+            .map_err(|message| FmiError::State { function: F, message })?;
+        if existing != 0 {
+            if let Some(slot) = self.saved.get_mut(&existing) {
+                **slot = state;
+                return Ok(existing);
+            }
+        }
+        Ok(self.keep(Box::new(state)))
+    }
+
+    pub fn do_step(&mut self, current_point: f64, h: f64) -> Result<Status, FmiError> {
+        const F: &str = "fmi2DoStep";
+        self.require(F, allowed::DO_STEP)?;
+        if !(h.is_finite() && h > 0.0) {
+            return Err(FmiError::InvalidArgument {
+                function: F,
+                message: format!(
+                    "communicationStepSize = {h} at t = {}; it must be a positive finite number",
+                    self.time
+                ),
+            });
+        }
+        let tolerance = TIME_TOLERANCE * self.time.abs().max(1.0);
+        if !current_point.is_finite() || (current_point - self.time).abs() > tolerance {
+            return Err(FmiError::InvalidArgument {
+                function: F,
+                message: format!(
+                    "currentCommunicationPoint = {current_point} does not match the FMU's time {} (tolerance {tolerance:e})",
+                    self.time
+                ),
+            });
+        }
+        let end = current_point + h;
+        if let Some(stop) = self.stop_time {
+            if end > stop + tolerance {
+                return Err(FmiError::InvalidArgument {
+                    function: F,
+                    message: format!("step to t = {end} goes past the stop time {stop} set in fmi2SetupExperiment"),
+                });
+            }
+        }
+        // Integrate from the FMU's own clock to the master's t + h so that both clocks agree
+        // afterwards, whatever rounding the master's accumulation had.
+        let span = end - self.time;
+        if let Err(e) = self.model.do_step(self.time, span) {
+            self.state = S::Error;
+            return Err(model_error(F, self.time, e));
+        }
+        self.time = end;
+        self.last_successful_time = end;
+        if self.logger.is_enabled(Category::All) {
+            self.logger.log(Status::Ok, Category::All, &format!("{F}: t = {end}"));
+        }
+        Ok(Status::Ok)
+    }
+
+    pub fn cancel_step(&self) -> Result<Status, FmiError> {
+        self.require("fmi2CancelStep", allowed::CANCEL_STEP)?;
+        Ok(Status::Ok)
+    }
+
+    pub fn unsupported(&self, function: &'static str, message: &'static str) -> Result<Status, FmiError> {
+        let states = match function {
+            "fmi2GetDirectionalDerivative" => allowed::DIRECTIONAL_DERIVATIVE,
+            "fmi2SetRealInputDerivatives" => allowed::SET_INPUT_DERIVATIVES,
+            _ => allowed::GET_OUTPUT_DERIVATIVES,
+        };
+        self.require(function, states)?;
+        Err(FmiError::Unsupported { function, message })
+    }
+
+    pub fn get_status(&self, kind: u32) -> Result<(Status, Status), FmiError> {
+        const F: &str = "fmi2GetStatus";
+        self.require(F, allowed::STATUS)?;
+        match kind {
+            crate::types::fmi2DoStepStatus => Ok((Status::Ok, Status::Ok)),
+            _ => Ok((self.not_available(F, kind), Status::Ok)),
+        }
+    }
+
+    pub fn get_real_status(&self, kind: u32) -> Result<(Status, f64), FmiError> {
+        const F: &str = "fmi2GetRealStatus";
+        self.require(F, allowed::STATUS)?;
+        match kind {
+            crate::types::fmi2LastSuccessfulTime => Ok((Status::Ok, self.last_successful_time)),
+            _ => Ok((self.not_available(F, kind), 0.0)),
+        }
+    }
+
+    pub fn get_integer_status(&self, kind: u32) -> Result<Status, FmiError> {
+        const F: &str = "fmi2GetIntegerStatus";
+        self.require(F, allowed::STATUS)?;
+        Ok(self.not_available(F, kind))
+    }
+
+    /// The FMU never asks to end the simulation early.
+    pub fn get_boolean_status(&self, kind: u32) -> Result<(Status, bool), FmiError> {
+        const F: &str = "fmi2GetBooleanStatus";
+        self.require(F, allowed::STATUS)?;
+        match kind {
+            crate::types::fmi2Terminated => Ok((Status::Ok, false)),
+            _ => Ok((self.not_available(F, kind), false)),
+        }
+    }
+
+    pub fn get_string_status(&self, kind: u32) -> Result<Status, FmiError> {
+        const F: &str = "fmi2GetStringStatus";
+        self.require(F, allowed::STATUS)?;
+        Ok(self.not_available(F, kind))
+    }
+
+    /// FMI 2.0: a status the slave cannot give is answered with fmi2Discard.
+    fn not_available(&self, function: &'static str, kind: u32) -> Status {
+        self.logger.status(
+            Status::Discard,
+            &format!("{function}: status kind {kind} is not available (steps are synchronous)"),
+        );
+        Status::Discard
+    }
+}

@@ -1,0 +1,131 @@
+//! Messages to the master's logger: always with the format "%s" (so a '%' in a message is
+//! never interpreted), always with a declared category, and never through a NULL logger.
+
+use crate::types::{fmi2CallbackLogger, fmi2ComponentEnvironment, Status};
+use std::ffi::CString;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Category {
+    Events,
+    Warning,
+    Discard,
+    Error,
+    Fatal,
+    All,
+}
+
+impl Category {
+    pub const ALL: [Category; 6] = [
+        Category::Events,
+        Category::Warning,
+        Category::Discard,
+        Category::Error,
+        Category::Fatal,
+        Category::All,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Category::Events => "logEvents",
+            Category::Warning => "logStatusWarning",
+            Category::Discard => "logStatusDiscard",
+            Category::Error => "logStatusError",
+            Category::Fatal => "logStatusFatal",
+            Category::All => "logAll",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Category> {
+        Category::ALL.into_iter().find(|c| c.name() == name)
+    }
+
+    pub fn for_status(status: Status) -> Category {
+        match status {
+            Status::Warning => Category::Warning,
+            Status::Discard => Category::Discard,
+            Status::Error => Category::Error,
+            Status::Fatal => Category::Fatal,
+            Status::Ok | Status::Pending => Category::Events,
+        }
+    }
+
+    fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// The master's logger, copied at instantiation together with its environment pointer.
+pub struct Logger {
+    callback: fmi2CallbackLogger,
+    environment: fmi2ComponentEnvironment,
+    instance_name: CString,
+    enabled: [bool; 6],
+}
+
+fn c_text(text: &str) -> CString {
+    // Interior NULs cannot cross into C; keep the rest of the message readable.
+    CString::new(text.replace('\0', "?")).unwrap_or_default()
+}
+
+impl Logger {
+    pub fn new(
+        callback: fmi2CallbackLogger,
+        environment: fmi2ComponentEnvironment,
+        instance_name: &str,
+        logging_on: bool,
+    ) -> Logger {
+        let mut logger = Logger {
+            callback,
+            environment,
+            instance_name: c_text(instance_name),
+            enabled: [false; 6],
+        };
+        logger.set_all(logging_on);
+        logger
+    }
+
+    /// Errors and fatal errors are always reported: a master that has not switched debug
+    /// logging on still needs to learn why a call failed.
+    pub fn set_all(&mut self, on: bool) {
+        for c in Category::ALL {
+            self.enabled[c.index()] = on || matches!(c, Category::Error | Category::Fatal);
+        }
+    }
+
+    pub fn set(&mut self, category: Category, on: bool) {
+        self.enabled[category.index()] = on;
+    }
+
+    pub fn is_enabled(&self, category: Category) -> bool {
+        self.enabled[category.index()] || (self.enabled[Category::All.index()] && category != Category::All)
+    }
+
+    pub fn has_callback(&self) -> bool {
+        self.callback.is_some()
+    }
+
+    pub fn log(&self, status: Status, category: Category, message: &str) {
+        if !self.is_enabled(category) {
+            return;
+        }
+        let Some(callback) = self.callback else {
+            return;
+        };
+        crate::abi::invoke_logger(
+            callback,
+            self.environment,
+            &self.instance_name,
+            status,
+            &c_text(category.name()),
+            &c_text(message),
+        );
+    }
+
+    pub fn status(&self, status: Status, message: &str) {
+        self.log(status, Category::for_status(status), message);
+    }
+
+    pub fn event(&self, message: &str) {
+        self.log(Status::Ok, Category::Events, message);
+    }
+}

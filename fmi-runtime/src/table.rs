@@ -1,0 +1,375 @@
+//! The variable table: one entry per FMI variable, the single source of its name, value
+//! reference, type, causality, variability, unit, range, start value (read from a freshly
+//! constructed model) and dependencies. The XML, the GUID and the getters and setters all
+//! come from it.
+
+use crate::FmuModel;
+use model_description::{Causality, Initial, ScalarVariable, Variability, VariableType};
+use std::collections::HashMap;
+
+pub type Getter<M, T> = Box<dyn Fn(&M) -> T + Send + Sync>;
+pub type Setter<M, T> = Box<dyn Fn(&mut M, T) + Send + Sync>;
+
+pub enum Access<M> {
+    Real {
+        get: Getter<M, f64>,
+        set: Option<Setter<M, f64>>,
+    },
+    Integer {
+        get: Getter<M, i32>,
+        set: Option<Setter<M, i32>>,
+    },
+    Boolean {
+        get: Getter<M, bool>,
+        set: Option<Setter<M, bool>>,
+    },
+}
+
+impl<M> Access<M> {
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Access::Real { .. } => "Real",
+            Access::Integer { .. } => "Integer",
+            Access::Boolean { .. } => "Boolean",
+        }
+    }
+
+    fn has_setter(&self) -> bool {
+        match self {
+            Access::Real { set, .. } => set.is_some(),
+            Access::Integer { set, .. } => set.is_some(),
+            Access::Boolean { set, .. } => set.is_some(),
+        }
+    }
+}
+
+/// One FMI variable, as the runtime stores it. Built with [`real`], [`integer`] or
+/// [`boolean`] and added to a [`Variables`] list.
+pub struct Variable<M> {
+    pub name: String,
+    pub value_reference: u32,
+    pub description: String,
+    pub causality: Causality,
+    pub variability: Variability,
+    pub initial: Option<Initial>,
+    pub unit: Option<&'static str>,
+    pub display_unit: Option<&'static str>,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    pub access: Access<M>,
+    pub dependencies: Vec<String>,
+}
+
+/// The value types a variable can have, and how each is wrapped into an [`Access`].
+pub trait ValueType: Copy + 'static {
+    const DEFAULT_VARIABILITY: Variability;
+    fn access<M>(get: Getter<M, Self>, set: Option<Setter<M, Self>>) -> Access<M>;
+}
+
+impl ValueType for f64 {
+    const DEFAULT_VARIABILITY: Variability = Variability::Continuous;
+    fn access<M>(get: Getter<M, f64>, set: Option<Setter<M, f64>>) -> Access<M> {
+        Access::Real { get, set }
+    }
+}
+
+impl ValueType for i32 {
+    const DEFAULT_VARIABILITY: Variability = Variability::Discrete;
+    fn access<M>(get: Getter<M, i32>, set: Option<Setter<M, i32>>) -> Access<M> {
+        Access::Integer { get, set }
+    }
+}
+
+impl ValueType for bool {
+    const DEFAULT_VARIABILITY: Variability = Variability::Discrete;
+    fn access<M>(get: Getter<M, bool>, set: Option<Setter<M, bool>>) -> Access<M> {
+        Access::Boolean { get, set }
+    }
+}
+
+/// A variable being described; its value type fixes the setter's signature.
+pub struct Builder<M, T: ValueType> {
+    variable: Variable<M>,
+    get: Getter<M, T>,
+    set: Option<Setter<M, T>>,
+}
+
+fn builder<M: 'static, T: ValueType>(
+    name: impl Into<String>,
+    value_reference: u32,
+    get: Getter<M, T>,
+) -> Builder<M, T> {
+    Builder {
+        variable: Variable {
+            name: name.into(),
+            value_reference,
+            description: String::new(),
+            causality: Causality::Local,
+            variability: T::DEFAULT_VARIABILITY,
+            initial: None,
+            unit: None,
+            display_unit: None,
+            min: None,
+            max: None,
+            // Replaced by the real accessor in `build`.
+            access: Access::Boolean {
+                get: Box::new(|_| false),
+                set: None,
+            },
+            dependencies: Vec::new(),
+        },
+        get,
+        set: None,
+    }
+}
+
+pub fn real<M: 'static>(
+    name: impl Into<String>,
+    value_reference: u32,
+    get: impl Fn(&M) -> f64 + Send + Sync + 'static,
+) -> Builder<M, f64> {
+    builder(name, value_reference, Box::new(get))
+}
+
+pub fn integer<M: 'static>(
+    name: impl Into<String>,
+    value_reference: u32,
+    get: impl Fn(&M) -> i32 + Send + Sync + 'static,
+) -> Builder<M, i32> {
+    builder(name, value_reference, Box::new(get))
+}
+
+pub fn boolean<M: 'static>(
+    name: impl Into<String>,
+    value_reference: u32,
+    get: impl Fn(&M) -> bool + Send + Sync + 'static,
+) -> Builder<M, bool> {
+    builder(name, value_reference, Box::new(get))
+}
+
+impl<M, T: ValueType> Builder<M, T> {
+    /// A fixed parameter, set before initialization ends.
+    pub fn parameter(mut self, set: impl Fn(&mut M, T) + Send + Sync + 'static) -> Self {
+        self.variable.causality = Causality::Parameter;
+        self.variable.variability = Variability::Fixed;
+        self.set = Some(Box::new(set));
+        self
+    }
+
+    /// A tunable parameter: may also be changed between steps.
+    pub fn tunable(mut self, set: impl Fn(&mut M, T) + Send + Sync + 'static) -> Self {
+        self.variable.causality = Causality::Parameter;
+        self.variable.variability = Variability::Tunable;
+        self.set = Some(Box::new(set));
+        self
+    }
+
+    pub fn input(mut self, set: impl Fn(&mut M, T) + Send + Sync + 'static) -> Self {
+        self.variable.causality = Causality::Input;
+        self.set = Some(Box::new(set));
+        self
+    }
+
+    /// An output that depends on no input at the same instant (`dependencies=""`)
+    /// unless [`Builder::depends_on`] says otherwise.
+    pub fn output(mut self) -> Self {
+        self.variable.causality = Causality::Output;
+        self
+    }
+
+    /// A parameter the model computes from other parameters.
+    pub fn calculated_parameter(mut self) -> Self {
+        self.variable.causality = Causality::CalculatedParameter;
+        self.variable.variability = Variability::Fixed;
+        self.variable.initial = Some(Initial::Calculated);
+        self
+    }
+
+    pub fn depends_on(mut self, inputs: &[&str]) -> Self {
+        self.variable.dependencies = inputs.iter().map(|s| s.to_string()).collect();
+        self
+    }
+
+    pub fn describe(mut self, description: impl Into<String>) -> Self {
+        self.variable.description = description.into();
+        self
+    }
+
+    pub fn unit(mut self, unit: &'static str) -> Self {
+        self.variable.unit = Some(unit);
+        self
+    }
+
+    pub fn display_unit(mut self, unit: &'static str) -> Self {
+        self.variable.display_unit = Some(unit);
+        self
+    }
+
+    pub fn min(mut self, min: f64) -> Self {
+        self.variable.min = Some(min);
+        self
+    }
+
+    pub fn max(mut self, max: f64) -> Self {
+        self.variable.max = Some(max);
+        self
+    }
+
+    pub fn range(self, min: f64, max: f64) -> Self {
+        self.min(min).max(max)
+    }
+
+    pub fn build(self) -> Variable<M> {
+        let mut variable = self.variable;
+        variable.access = T::access(self.get, self.set);
+        variable
+    }
+}
+
+/// The list an FMU's `variables` function fills.
+pub struct Variables<M> {
+    list: Vec<Variable<M>>,
+}
+
+impl<M> Default for Variables<M> {
+    fn default() -> Self {
+        Variables { list: Vec::new() }
+    }
+}
+
+impl<M> Variables<M> {
+    pub fn add<T: ValueType>(&mut self, variable: Builder<M, T>) {
+        self.list.push(variable.build());
+    }
+
+    pub fn into_vec(self) -> Vec<Variable<M>> {
+        self.list
+    }
+}
+
+impl<M> Variable<M> {
+    /// Whether the master may set this variable in the given phase.
+    pub fn is_settable(&self, before_initialization_end: bool) -> bool {
+        self.access.has_setter()
+            && match self.causality {
+                Causality::Input => true,
+                Causality::Parameter => before_initialization_end || self.variability == Variability::Tunable,
+                _ => false,
+            }
+    }
+
+    /// Whether the XML carries a start value for this variable.
+    fn carries_start(&self) -> bool {
+        matches!(self.causality, Causality::Input | Causality::Parameter)
+            || matches!(self.initial, Some(Initial::Exact | Initial::Approx))
+            || self.variability == Variability::Constant
+    }
+
+    pub fn to_scalar_variable(&self, defaults: &M) -> ScalarVariable {
+        let with_start = self.carries_start();
+        let value_type = match &self.access {
+            Access::Real { get, .. } => VariableType::Real {
+                unit: self.unit,
+                display_unit: self.display_unit,
+                min: self.min,
+                max: self.max,
+                start: with_start.then(|| get(defaults)),
+            },
+            Access::Integer { get, .. } => VariableType::Integer {
+                min: self.min.map(|x| x as i32),
+                max: self.max.map(|x| x as i32),
+                start: with_start.then(|| get(defaults)),
+            },
+            Access::Boolean { get, .. } => VariableType::Boolean {
+                start: with_start.then(|| get(defaults)),
+            },
+        };
+        ScalarVariable {
+            name: self.name.clone(),
+            value_reference: self.value_reference,
+            description: self.description.clone(),
+            causality: self.causality,
+            variability: self.variability,
+            initial: self.initial,
+            value_type,
+            dependencies: self.dependencies.clone(),
+        }
+    }
+}
+
+/// The variable table of one FMU with lookups by value reference per type.
+pub struct Table<M> {
+    pub variables: Vec<Variable<M>>,
+    real: HashMap<u32, usize>,
+    integer: HashMap<u32, usize>,
+    boolean: HashMap<u32, usize>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ValueKind {
+    Real,
+    Integer,
+    Boolean,
+}
+
+impl<M: FmuModel> Table<M> {
+    pub fn new() -> Self {
+        let mut list = Variables::default();
+        M::variables(&mut list);
+        let variables = list.into_vec();
+        let mut table = Table {
+            real: HashMap::new(),
+            integer: HashMap::new(),
+            boolean: HashMap::new(),
+            variables,
+        };
+        for (i, v) in table.variables.iter().enumerate() {
+            let map = match v.access {
+                Access::Real { .. } => &mut table.real,
+                Access::Integer { .. } => &mut table.integer,
+                Access::Boolean { .. } => &mut table.boolean,
+            };
+            map.insert(v.value_reference, i);
+        }
+        table
+    }
+
+    pub fn lookup(&self, kind: ValueKind, vr: u32) -> Option<&Variable<M>> {
+        let map = match kind {
+            ValueKind::Real => &self.real,
+            ValueKind::Integer => &self.integer,
+            ValueKind::Boolean => &self.boolean,
+        };
+        map.get(&vr).map(|&i| &self.variables[i])
+    }
+
+    /// Problems that would make the table inconsistent: duplicate names or value
+    /// references, parameters and inputs without a setter.
+    pub fn check(&self) -> Vec<String> {
+        let mut problems = Vec::new();
+        let mut names = std::collections::HashSet::new();
+        for v in &self.variables {
+            if !names.insert(v.name.as_str()) {
+                problems.push(format!("{}: name used twice", v.name));
+            }
+            if matches!(v.causality, Causality::Parameter | Causality::Input) && !v.access.has_setter() {
+                problems.push(format!(
+                    "{}: {} without a setter of its type",
+                    v.name,
+                    v.causality.as_str()
+                ));
+            }
+        }
+        let counted = self.real.len() + self.integer.len() + self.boolean.len();
+        if counted != self.variables.len() {
+            problems.push("a value reference is used twice for the same type".to_string());
+        }
+        problems
+    }
+}
+
+impl<M: FmuModel> Default for Table<M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}

@@ -1,0 +1,528 @@
+//! A typed FMI 2.0 Co-Simulation model description and its writer.
+//!
+//! The writer emits the elements in the order the FMI 2.0 XSD demands and
+//! never writes an empty list element; fmi-schema's own writer breaks both
+//! rules, which is why this crate exists. The GUID is a hash of the document
+//! itself, so the XML and the binary built from the same variable table
+//! cannot drift apart.
+
+mod html;
+mod units;
+mod xml;
+
+pub use html::to_html;
+pub use units::{unit_definition, BaseUnit, DisplayUnit, UnitDefinition};
+
+use sha2::{Digest, Sha256};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum DescriptionError {
+    #[error("XML writer failed: {0}")]
+    Xml(#[from] quick_xml::Error),
+    #[error("I/O while writing XML: {0}")]
+    Io(#[from] std::io::Error),
+    #[error("variable `{name}`: {reason}")]
+    InvalidVariable { name: String, reason: String },
+    #[error("unit `{unit}` of variable `{name}` has no definition")]
+    UnknownUnit { name: String, unit: String },
+    #[error("output `{output}` depends on `{dependency}`, which is not a variable")]
+    UnknownDependency { output: String, dependency: String },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Causality {
+    Parameter,
+    CalculatedParameter,
+    Input,
+    Output,
+    Local,
+    Independent,
+}
+
+impl Causality {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Causality::Parameter => "parameter",
+            Causality::CalculatedParameter => "calculatedParameter",
+            Causality::Input => "input",
+            Causality::Output => "output",
+            Causality::Local => "local",
+            Causality::Independent => "independent",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Variability {
+    Constant,
+    Fixed,
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+impl Variability {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Variability::Constant => "constant",
+            Variability::Fixed => "fixed",
+            Variability::Tunable => "tunable",
+            Variability::Discrete => "discrete",
+            Variability::Continuous => "continuous",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Initial {
+    Exact,
+    Approx,
+    Calculated,
+}
+
+impl Initial {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Initial::Exact => "exact",
+            Initial::Approx => "approx",
+            Initial::Calculated => "calculated",
+        }
+    }
+}
+
+/// The value type of a scalar variable together with its type-specific attributes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum VariableType {
+    Real {
+        unit: Option<&'static str>,
+        display_unit: Option<&'static str>,
+        min: Option<f64>,
+        max: Option<f64>,
+        start: Option<f64>,
+    },
+    Integer {
+        min: Option<i32>,
+        max: Option<i32>,
+        start: Option<i32>,
+    },
+    Boolean {
+        start: Option<bool>,
+    },
+}
+
+impl VariableType {
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            VariableType::Real { .. } => "Real",
+            VariableType::Integer { .. } => "Integer",
+            VariableType::Boolean { .. } => "Boolean",
+        }
+    }
+
+    fn has_start(&self) -> bool {
+        match self {
+            VariableType::Real { start, .. } => start.is_some(),
+            VariableType::Integer { start, .. } => start.is_some(),
+            VariableType::Boolean { start } => start.is_some(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScalarVariable {
+    pub name: String,
+    pub value_reference: u32,
+    pub description: String,
+    pub causality: Causality,
+    pub variability: Variability,
+    /// `None` leaves the attribute out, which means the spec's default for the combination.
+    pub initial: Option<Initial>,
+    pub value_type: VariableType,
+    /// Names of the inputs an output depends on at the same instant (empty: none).
+    pub dependencies: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DefaultExperiment {
+    pub start_time: f64,
+    pub stop_time: f64,
+    pub step_size: f64,
+}
+
+/// The Co-Simulation capability flags that this project's FMUs declare.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CoSimulationCapabilities {
+    pub can_handle_variable_communication_step_size: bool,
+    pub can_interpolate_inputs: bool,
+    pub max_output_derivative_order: u32,
+    pub can_run_asynchronuously: bool,
+    pub can_be_instantiated_only_once_per_process: bool,
+    pub can_not_use_memory_management_functions: bool,
+    pub can_get_and_set_fmu_state: bool,
+    pub can_serialize_fmu_state: bool,
+    pub provides_directional_derivative: bool,
+}
+
+impl Default for CoSimulationCapabilities {
+    fn default() -> Self {
+        CoSimulationCapabilities {
+            can_handle_variable_communication_step_size: true,
+            can_interpolate_inputs: false,
+            max_output_derivative_order: 0,
+            can_run_asynchronuously: false,
+            can_be_instantiated_only_once_per_process: false,
+            can_not_use_memory_management_functions: true,
+            can_get_and_set_fmu_state: true,
+            can_serialize_fmu_state: true,
+            provides_directional_derivative: false,
+        }
+    }
+}
+
+/// The log categories every FMU of this project declares, with their meaning.
+pub const STANDARD_LOG_CATEGORIES: [(&str, &str); 6] = [
+    (
+        "logEvents",
+        "Lifecycle events: instantiation, initialization, reset, state handling",
+    ),
+    ("logStatusWarning", "Messages with status fmi2Warning"),
+    ("logStatusDiscard", "Messages with status fmi2Discard"),
+    ("logStatusError", "Messages with status fmi2Error"),
+    ("logStatusFatal", "Messages with status fmi2Fatal"),
+    ("logAll", "Every message, including per-step diagnostics"),
+];
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelDescription {
+    pub model_name: String,
+    pub model_identifier: String,
+    pub description: String,
+    pub author: String,
+    pub version: String,
+    pub generation_tool: String,
+    pub capabilities: CoSimulationCapabilities,
+    pub default_experiment: DefaultExperiment,
+    pub variables: Vec<ScalarVariable>,
+}
+
+impl ModelDescription {
+    /// Checks the rules of the FMI 2.0 standard that a typed struct cannot enforce.
+    pub fn check(&self) -> Result<(), DescriptionError> {
+        let mut seen_names = std::collections::HashSet::new();
+        let mut seen_refs = std::collections::HashSet::new();
+        for v in &self.variables {
+            let bad = |reason: &str| DescriptionError::InvalidVariable {
+                name: v.name.clone(),
+                reason: reason.to_string(),
+            };
+            if !seen_names.insert(v.name.as_str()) {
+                return Err(bad("name used twice"));
+            }
+            if !seen_refs.insert((v.value_type.type_name(), v.value_reference)) {
+                return Err(bad("value reference used twice for the same type"));
+            }
+            if !is_structured_name(&v.name) {
+                return Err(bad("not a legal structured name"));
+            }
+            check_combination(v).map_err(bad)?;
+            if let VariableType::Real {
+                unit,
+                display_unit,
+                min,
+                max,
+                start,
+            } = &v.value_type
+            {
+                for x in [min, max, start].into_iter().flatten() {
+                    if !x.is_finite() {
+                        return Err(bad("non-finite min, max or start"));
+                    }
+                }
+                if let Some(u) = unit {
+                    let def = unit_definition(u).ok_or_else(|| DescriptionError::UnknownUnit {
+                        name: v.name.clone(),
+                        unit: u.to_string(),
+                    })?;
+                    if let Some(d) = display_unit {
+                        if !def.display_units.iter().any(|du| du.name == *d) {
+                            return Err(bad("display unit not defined for its unit"));
+                        }
+                    }
+                } else if display_unit.is_some() {
+                    return Err(bad("display unit without a unit"));
+                }
+            }
+            for dep in &v.dependencies {
+                if !self
+                    .variables
+                    .iter()
+                    .any(|w| w.name == *dep && w.causality == Causality::Input)
+                {
+                    return Err(DescriptionError::UnknownDependency {
+                        output: v.name.clone(),
+                        dependency: dep.clone(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The XML document, with the GUID given by [`ModelDescription::guid`].
+    pub fn to_xml(&self) -> Result<String, DescriptionError> {
+        self.check()?;
+        xml::write(self, &self.guid()?)
+    }
+
+    /// A GUID derived from the interface itself: the document rendered without a GUID,
+    /// hashed. A rebuild of the same interface keeps its GUID; any change to a name,
+    /// reference, type, unit, start value or flag changes it.
+    pub fn guid(&self) -> Result<String, DescriptionError> {
+        let body = xml::write(self, "")?;
+        let digest = Sha256::digest(body.as_bytes());
+        let hex: String = digest[..16].iter().map(|b| format!("{b:02x}")).collect();
+        Ok(format!(
+            "{{{}-{}-{}-{}-{}}}",
+            &hex[0..8],
+            &hex[8..12],
+            &hex[12..16],
+            &hex[16..20],
+            &hex[20..32]
+        ))
+    }
+
+    /// The 1-based index of a variable in ModelVariables, as ModelStructure refers to it.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.variables.iter().position(|v| v.name == name).map(|i| i + 1)
+    }
+
+    /// Units used by at least one variable, in order of first use.
+    pub fn used_units(&self) -> Vec<&'static UnitDefinition> {
+        let mut units: Vec<&'static UnitDefinition> = Vec::new();
+        for v in &self.variables {
+            if let VariableType::Real { unit: Some(u), .. } = &v.value_type {
+                if let Some(def) = unit_definition(u) {
+                    if !units.iter().any(|d| d.name == def.name) {
+                        units.push(def);
+                    }
+                }
+            }
+        }
+        units
+    }
+
+    /// Variables listed in ModelStructure/InitialUnknowns under the FMI 2.0 rules for
+    /// Co-Simulation: outputs whose initial is approx or calculated, and calculated parameters.
+    pub fn initial_unknowns(&self) -> impl Iterator<Item = (usize, &ScalarVariable)> {
+        self.variables.iter().enumerate().filter_map(|(i, v)| {
+            let listed = match v.causality {
+                Causality::Output => !matches!(effective_initial(v), Some(Initial::Exact)),
+                Causality::CalculatedParameter => true,
+                _ => false,
+            };
+            listed.then_some((i + 1, v))
+        })
+    }
+}
+
+/// The initial attribute in force, resolving the defaults of the FMI 2.0 table.
+pub fn effective_initial(v: &ScalarVariable) -> Option<Initial> {
+    if v.initial.is_some() {
+        return v.initial;
+    }
+    use Causality as C;
+    use Variability as V;
+    match (v.causality, v.variability) {
+        (_, V::Constant) => Some(Initial::Exact),
+        (C::Parameter, _) => Some(Initial::Exact),
+        (C::CalculatedParameter, _) => Some(Initial::Calculated),
+        (C::Output | C::Local, _) => Some(Initial::Calculated),
+        (C::Input | C::Independent, _) => None,
+    }
+}
+
+fn check_combination(v: &ScalarVariable) -> Result<(), &'static str> {
+    use Causality as C;
+    use Variability as V;
+    let legal = match (v.causality, v.variability) {
+        (C::Parameter | C::CalculatedParameter, V::Fixed | V::Tunable) => true,
+        (C::Input | C::Output | C::Local, V::Discrete | V::Continuous) => true,
+        (C::Output | C::Local, V::Constant) => true,
+        (C::Independent, V::Continuous) => true,
+        _ => false,
+    };
+    if !legal {
+        return Err("illegal causality/variability combination");
+    }
+    if matches!(
+        v.value_type,
+        VariableType::Integer { .. } | VariableType::Boolean { .. }
+    ) && v.variability == V::Continuous
+    {
+        return Err("Integer and Boolean variables cannot be continuous");
+    }
+    let initial = effective_initial(v);
+    let allowed_initial = match (v.causality, v.variability) {
+        (C::Parameter, _) => matches!(initial, Some(Initial::Exact)),
+        (C::CalculatedParameter, _) => {
+            matches!(initial, Some(Initial::Approx | Initial::Calculated))
+        }
+        (C::Input, _) => initial.is_none(),
+        (_, V::Constant) => matches!(initial, Some(Initial::Exact)),
+        (C::Output | C::Local, _) => initial.is_some(),
+        (C::Independent, _) => initial.is_none(),
+    };
+    if !allowed_initial {
+        return Err("illegal initial for this causality/variability");
+    }
+    let needs_start = v.causality == C::Input || matches!(initial, Some(Initial::Exact | Initial::Approx));
+    let forbids_start = matches!(initial, Some(Initial::Calculated)) || v.causality == C::Independent;
+    if needs_start && !v.value_type.has_start() {
+        return Err("a start value is required");
+    }
+    if forbids_start && v.value_type.has_start() {
+        return Err("a calculated variable must not carry a start value");
+    }
+    Ok(())
+}
+
+/// `variableNamingConvention="structured"`: identifiers separated by dots, each
+/// optionally followed by one or more `[n]` array subscripts.
+pub fn is_structured_name(name: &str) -> bool {
+    if name == "time" {
+        return true;
+    }
+    name.split('.').all(|part| {
+        let (ident, rest) = match part.find('[') {
+            Some(i) => part.split_at(i),
+            None => (part, ""),
+        };
+        let mut chars = ident.chars();
+        let ident_ok = matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
+            && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
+        let mut subscripts = rest;
+        let mut subscripts_ok = true;
+        while !subscripts.is_empty() {
+            match subscripts.strip_prefix('[').and_then(|s| s.split_once(']')) {
+                Some((digits, tail)) if !digits.is_empty() && digits.chars().all(|c| c.is_ascii_digit()) => {
+                    subscripts = tail;
+                }
+                _ => {
+                    subscripts_ok = false;
+                    break;
+                }
+            }
+        }
+        ident_ok && subscripts_ok
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn real(name: &str, vr: u32, causality: Causality, variability: Variability, start: Option<f64>) -> ScalarVariable {
+        ScalarVariable {
+            name: name.into(),
+            value_reference: vr,
+            description: String::new(),
+            causality,
+            variability,
+            initial: None,
+            value_type: VariableType::Real {
+                unit: Some("m"),
+                display_unit: Some("mm"),
+                min: None,
+                max: None,
+                start,
+            },
+            dependencies: vec![],
+        }
+    }
+
+    fn sample() -> ModelDescription {
+        ModelDescription {
+            model_name: "Sample".into(),
+            model_identifier: "Sample".into(),
+            description: "test".into(),
+            author: String::new(),
+            version: "0.1".into(),
+            generation_tool: "test".into(),
+            capabilities: CoSimulationCapabilities::default(),
+            default_experiment: DefaultExperiment {
+                start_time: 0.0,
+                stop_time: 20.0,
+                step_size: 1e-3,
+            },
+            variables: vec![
+                real("u[1]", 1, Causality::Input, Variability::Continuous, Some(0.0)),
+                real("p.gain", 2, Causality::Parameter, Variability::Fixed, Some(2.0)),
+                real("y", 3, Causality::Output, Variability::Continuous, None),
+            ],
+        }
+    }
+
+    #[test]
+    fn structured_names() {
+        assert!(is_structured_name("suspension[1].deflection"));
+        assert!(is_structured_name("a.b[2][3].c_d"));
+        assert!(!is_structured_name("1a"));
+        assert!(!is_structured_name("a..b"));
+        assert!(!is_structured_name("a[]"));
+        assert!(!is_structured_name("a[x]"));
+        assert!(!is_structured_name("a b"));
+    }
+
+    #[test]
+    fn elements_follow_xsd_order_and_no_empty_lists() {
+        let xml = sample().to_xml().expect("valid description");
+        let order = [
+            "<CoSimulation",
+            "<UnitDefinitions>",
+            "<LogCategories>",
+            "<DefaultExperiment",
+            "<ModelVariables>",
+            "<ModelStructure>",
+            "<Outputs>",
+            "<InitialUnknowns>",
+        ];
+        let positions: Vec<usize> = order
+            .iter()
+            .map(|tag| xml.find(tag).unwrap_or_else(|| panic!("{tag} missing in\n{xml}")))
+            .collect();
+        assert!(positions.windows(2).all(|w| w[0] < w[1]), "{xml}");
+        assert!(!xml.contains("<Derivatives"));
+        assert!(xml.contains(r#"<Unknown index="3" dependencies=""/>"#), "{xml}");
+    }
+
+    #[test]
+    fn guid_is_stable_and_sensitive_to_the_interface() {
+        let a = sample();
+        let mut b = sample();
+        assert_eq!(a.guid().unwrap(), b.guid().unwrap());
+        b.variables[1].value_reference = 7;
+        assert_ne!(a.guid().unwrap(), b.guid().unwrap());
+        let xml = a.to_xml().unwrap();
+        assert!(xml.contains(&a.guid().unwrap()));
+    }
+
+    #[test]
+    fn rejects_illegal_combinations() {
+        let mut d = sample();
+        d.variables[2] = real("y", 3, Causality::Output, Variability::Continuous, Some(1.0));
+        assert!(d.check().is_err(), "calculated output with start");
+        let mut d = sample();
+        d.variables[1] = real("p.gain", 2, Causality::Parameter, Variability::Continuous, Some(1.0));
+        assert!(d.check().is_err(), "continuous parameter");
+        let mut d = sample();
+        d.variables[0] = real("u[1]", 1, Causality::Input, Variability::Continuous, None);
+        assert!(d.check().is_err(), "input without start");
+        let mut d = sample();
+        d.variables[1] = real("p.gain", 2, Causality::Parameter, Variability::Fixed, Some(f64::NAN));
+        assert!(d.check().is_err(), "NaN start");
+        let mut d = sample();
+        d.variables[2].dependencies = vec!["nope".into()];
+        assert!(d.check().is_err(), "unknown dependency");
+    }
+}
