@@ -679,7 +679,7 @@ pub unsafe fn get_string_status<M: FmuModel>(
 #[macro_export]
 macro_rules! export_fmi2 {
     ($model:ty) => {
-        mod fmi2_exports {
+        pub mod fmi2_exports {
             #![allow(non_snake_case, clippy::missing_safety_doc)]
             use super::*;
             use $crate::abi;
@@ -979,6 +979,86 @@ macro_rules! export_fmi2 {
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
                 unsafe { abi::get_string_status::<$model>(c, kind, value) }
+            }
+
+            /// Compile-time proof that every exported function has the exact type of the
+            /// FMI 2.0 header's typedef (fmi-sys generates those from the headers). The
+            /// crate using this macro needs fmi-sys as a dev-dependency.
+            #[cfg(test)]
+            mod header_signatures {
+                use ::fmi_sys::fmi2 as h;
+                const _: h::fmi2GetTypesPlatformTYPE = Some(super::fmi2GetTypesPlatform);
+                const _: h::fmi2GetVersionTYPE = Some(super::fmi2GetVersion);
+                const _: h::fmi2SetDebugLoggingTYPE = Some(super::fmi2SetDebugLogging);
+                const _: h::fmi2FreeInstanceTYPE = Some(super::fmi2FreeInstance);
+                const _: h::fmi2SetupExperimentTYPE = Some(super::fmi2SetupExperiment);
+                const _: h::fmi2EnterInitializationModeTYPE = Some(super::fmi2EnterInitializationMode);
+                const _: h::fmi2ExitInitializationModeTYPE = Some(super::fmi2ExitInitializationMode);
+                const _: h::fmi2TerminateTYPE = Some(super::fmi2Terminate);
+                const _: h::fmi2ResetTYPE = Some(super::fmi2Reset);
+                const _: h::fmi2GetRealTYPE = Some(super::fmi2GetReal);
+                const _: h::fmi2GetIntegerTYPE = Some(super::fmi2GetInteger);
+                const _: h::fmi2GetBooleanTYPE = Some(super::fmi2GetBoolean);
+                const _: h::fmi2GetStringTYPE = Some(super::fmi2GetString);
+                const _: h::fmi2SetRealTYPE = Some(super::fmi2SetReal);
+                const _: h::fmi2SetIntegerTYPE = Some(super::fmi2SetInteger);
+                const _: h::fmi2SetBooleanTYPE = Some(super::fmi2SetBoolean);
+                const _: h::fmi2SetStringTYPE = Some(super::fmi2SetString);
+                const _: h::fmi2GetFMUstateTYPE = Some(super::fmi2GetFMUstate);
+                const _: h::fmi2SetFMUstateTYPE = Some(super::fmi2SetFMUstate);
+                const _: h::fmi2FreeFMUstateTYPE = Some(super::fmi2FreeFMUstate);
+                const _: h::fmi2SerializedFMUstateSizeTYPE = Some(super::fmi2SerializedFMUstateSize);
+                const _: h::fmi2SerializeFMUstateTYPE = Some(super::fmi2SerializeFMUstate);
+                const _: h::fmi2DeSerializeFMUstateTYPE = Some(super::fmi2DeSerializeFMUstate);
+                const _: h::fmi2GetDirectionalDerivativeTYPE = Some(super::fmi2GetDirectionalDerivative);
+                const _: h::fmi2SetRealInputDerivativesTYPE = Some(super::fmi2SetRealInputDerivatives);
+                const _: h::fmi2GetRealOutputDerivativesTYPE = Some(super::fmi2GetRealOutputDerivatives);
+                const _: h::fmi2DoStepTYPE = Some(super::fmi2DoStep);
+                const _: h::fmi2CancelStepTYPE = Some(super::fmi2CancelStep);
+                const _: h::fmi2GetStatusTYPE = Some(super::fmi2GetStatus);
+                const _: h::fmi2GetRealStatusTYPE = Some(super::fmi2GetRealStatus);
+                const _: h::fmi2GetIntegerStatusTYPE = Some(super::fmi2GetIntegerStatus);
+                const _: h::fmi2GetBooleanStatusTYPE = Some(super::fmi2GetBooleanStatus);
+                const _: h::fmi2GetStringStatusTYPE = Some(super::fmi2GetStringStatus);
+
+                /// fmi2Instantiate takes the runtime's own fmi2CallbackFunctions, so its
+                /// check is on that struct's layout against the header's.
+                #[test]
+                fn instantiate_matches_the_header() {
+                    use ::std::mem::{align_of, offset_of, size_of};
+                    use $crate::types::fmi2CallbackFunctions as Ours;
+                    assert_eq!(size_of::<Ours>(), size_of::<h::fmi2CallbackFunctions>());
+                    assert_eq!(align_of::<Ours>(), align_of::<h::fmi2CallbackFunctions>());
+                    assert_eq!(
+                        offset_of!(Ours, logger),
+                        offset_of!(h::fmi2CallbackFunctions, logger)
+                    );
+                    assert_eq!(
+                        offset_of!(Ours, allocateMemory),
+                        offset_of!(h::fmi2CallbackFunctions, allocateMemory)
+                    );
+                    assert_eq!(
+                        offset_of!(Ours, freeMemory),
+                        offset_of!(h::fmi2CallbackFunctions, freeMemory)
+                    );
+                    assert_eq!(
+                        offset_of!(Ours, stepFinished),
+                        offset_of!(h::fmi2CallbackFunctions, stepFinished)
+                    );
+                    assert_eq!(
+                        offset_of!(Ours, componentEnvironment),
+                        offset_of!(h::fmi2CallbackFunctions, componentEnvironment)
+                    );
+                    let _: unsafe extern "C" fn(
+                        h::fmi2String,
+                        h::fmi2Type,
+                        h::fmi2String,
+                        h::fmi2String,
+                        *const Ours,
+                        h::fmi2Boolean,
+                        h::fmi2Boolean,
+                    ) -> h::fmi2Component = super::fmi2Instantiate;
+                }
             }
         }
     };

@@ -39,6 +39,9 @@ struct Fmu {
     model_identifier: &'static str,
 }
 
+/// The cargo profile of the shipped binaries (see the workspace Cargo.toml).
+const PROFILE: &str = "fmu";
+
 const FMUS: [Fmu; 2] = [
     Fmu {
         crate_name: "fmu-plant",
@@ -150,7 +153,7 @@ fn main() -> ExitCode {
     let dist = root.join("dist");
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut build = Command::new(cargo);
-    build.current_dir(&root).args(["build", "--release"]);
+    build.current_dir(&root).args(["build", "--profile", PROFILE]);
     for fmu in &FMUS {
         build.args(["-p", fmu.crate_name]);
     }
