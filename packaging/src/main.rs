@@ -116,7 +116,7 @@ fn package(fmu: &Fmu, target: &Path, dist: &Path) -> Result<PathBuf, PackagingEr
     if staging.exists() {
         io(format!("clean {}", staging.display()), fs::remove_dir_all(&staging))?;
     }
-    let describe = target.join("release").join(format!(
+    let describe = target.join(PROFILE).join(format!(
         "{}-describe{}",
         fmu.model_identifier,
         std::env::consts::EXE_SUFFIX
@@ -125,7 +125,7 @@ fn package(fmu: &Fmu, target: &Path, dist: &Path) -> Result<PathBuf, PackagingEr
 
     let (platform, prefix, extension) = PLATFORM;
     let library = target
-        .join("release")
+        .join(PROFILE)
         .join(format!("{prefix}{}.{extension}", fmu.crate_name.replace('-', "_")));
     let binaries = staging.join("binaries").join(platform);
     io(format!("create {}", binaries.display()), fs::create_dir_all(&binaries))?;
