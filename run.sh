@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# One command on a fresh machine (Rust and Python 3 present): build the FMUs, make a
+# virtual environment with the pinned Python packages, and run the paper's study.
+# Extra arguments go to the study, e.g. `./run.sh --seeds 1 2 3`.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+command -v cargo >/dev/null || { echo "run.sh: cargo not found; install Rust from https://rustup.rs" >&2; exit 1; }
+command -v python3 >/dev/null || { echo "run.sh: python3 not found" >&2; exit 1; }
+
+echo "==> building the FMUs (dist/HeavyVehicle7Dof.fmu, dist/CfabcController.fmu)"
+cargo run --release -p packaging
+
+if [ ! -x .venv/bin/python ]; then
+    echo "==> creating the virtual environment .venv"
+    python3 -m venv .venv
+fi
+echo "==> installing the pinned Python packages"
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps -e study
+
+echo "==> running the paper study (results/)"
+exec .venv/bin/python -m cfabc_study paper "$@"
