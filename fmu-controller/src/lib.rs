@@ -99,6 +99,10 @@ fn gain_field<'a>(g: &'a mut ChannelGains, field: &str) -> Option<&'a mut f64> {
 
 type ChannelRead = fn(&ChannelOutputs) -> f64;
 
+/// A row of a table of similar variables: name, value reference, unit, display unit,
+/// meaning and accessor.
+type Row<A> = (&'static str, u32, &'static str, Option<&'static str>, &'static str, A);
+
 impl FmuModel for ControllerFmu {
     type Error = ControlError;
 
@@ -126,7 +130,7 @@ impl FmuModel for ControllerFmu {
 
     fn variables(v: &mut Variables<Self>) {
         type MeasurementField = fn(&mut Measurements) -> &mut f64;
-        let body: [(&str, u32, &'static str, Option<&'static str>, &str, MeasurementField); 6] = [
+        let body: [Row<MeasurementField>; 6] = [
             (
                 "body.z",
                 1,
@@ -179,7 +183,7 @@ impl FmuModel for ControllerFmu {
             }
             v.add(b);
         }
-        for i in 0..4 {
+        for (i, station) in STATION_NAMES.iter().enumerate() {
             v.add(
                 real(
                     format!("suspension[{}].deflection", i + 1),
@@ -191,7 +195,7 @@ impl FmuModel for ControllerFmu {
                 .display_unit("mm")
                 .describe(format!(
                     "Measured suspension deflection (extension positive), {} station; used by the terrain reference",
-                    STATION_NAMES[i]
+                    station
                 )),
             );
         }
@@ -219,13 +223,13 @@ impl FmuModel for ControllerFmu {
             }
         }
 
-        for i in 0..4 {
+        for (i, station) in STATION_NAMES.iter().enumerate() {
             v.add(
                 real(format!("actuator[{}].force", i + 1), 101 + i as u32, move |m: &Self| m.controller.outputs().force[i])
                     .output()
                     .unit("N")
                     .display_unit("kN")
-                    .describe(format!("Actuator force command, {} station (after the rating clip); positive pushes the body up and the wheel down", STATION_NAMES[i])),
+                    .describe(format!("Actuator force command, {} station (after the rating clip); positive pushes the body up and the wheel down", station)),
             );
             v.add(
                 real(
@@ -236,10 +240,7 @@ impl FmuModel for ControllerFmu {
                 .output()
                 .unit("N")
                 .display_unit("kN")
-                .describe(format!(
-                    "Actuator force before the rating clip, {} station",
-                    STATION_NAMES[i]
-                )),
+                .describe(format!("Actuator force before the rating clip, {} station", station)),
             );
             v.add(
                 boolean(
@@ -248,10 +249,7 @@ impl FmuModel for ControllerFmu {
                     move |m: &Self| m.controller.outputs().actuator_saturated[i],
                 )
                 .output()
-                .describe(format!(
-                    "True while the rating clip limits the {} actuator",
-                    STATION_NAMES[i]
-                )),
+                .describe(format!("True while the rating clip limits the {} actuator", station)),
             );
         }
         for (c, channel) in CHANNEL_NAMES.iter().enumerate() {
@@ -382,7 +380,7 @@ impl FmuModel for ControllerFmu {
             ("ca", 1040, "N.s/m", "Nominal suspension damping", |n| &mut n.ca),
         ];
         for (field, base, unit, meaning, access) in stations {
-            for i in 0..4 {
+            for (i, station) in STATION_NAMES.iter().enumerate() {
                 v.add(
                     real(
                         format!("nominal.{field}[{}]", i + 1),
@@ -391,7 +389,7 @@ impl FmuModel for ControllerFmu {
                     )
                     .parameter(move |m: &mut Self, x| access(&mut m.params.nominal)[i] = x)
                     .unit(unit)
-                    .describe(format!("{meaning}, {} station", STATION_NAMES[i])),
+                    .describe(format!("{meaning}, {} station", station)),
                 );
             }
         }

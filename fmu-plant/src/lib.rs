@@ -19,6 +19,18 @@ pub struct PlantFmu {
 }
 
 const STATIONS: usize = 4;
+
+/// A row of a table of similar variables: name, value reference, unit, display unit,
+/// meaning and accessor.
+type Row<A> = (&'static str, u32, &'static str, Option<&'static str>, &'static str, A);
+type OptionalUnitRow<A> = (
+    &'static str,
+    u32,
+    Option<&'static str>,
+    Option<&'static str>,
+    &'static str,
+    A,
+);
 const STATION_NAMES: [&str; STATIONS] = ["front right", "front left", "rear right", "rear left"];
 
 impl PlantFmu {
@@ -81,7 +93,7 @@ impl FmuModel for PlantFmu {
     }
 
     fn variables(v: &mut Variables<Self>) {
-        for i in 0..STATIONS {
+        for (i, station) in STATION_NAMES.iter().enumerate() {
             let n = i + 1;
             let vr = n as u32;
             v.add(
@@ -91,11 +103,11 @@ impl FmuModel for PlantFmu {
                     .display_unit("kN")
                     .describe(format!(
                         "Actuator force, {} station; positive pushes the body up and the wheel down",
-                        STATION_NAMES[i]
+                        station
                     )),
             );
         }
-        for i in 0..STATIONS {
+        for (i, station) in STATION_NAMES.iter().enumerate() {
             let n = i + 1;
             v.add(
                 real(names::road_input_z(i), 4 + n as u32, move |m: &Self| m.road_input[i].z)
@@ -104,7 +116,7 @@ impl FmuModel for PlantFmu {
                     .display_unit("mm")
                     .describe(format!(
                         "External road height under the {} wheel (used when road.source = 1)",
-                        STATION_NAMES[i]
+                        station
                     )),
             );
             v.add(
@@ -115,19 +127,12 @@ impl FmuModel for PlantFmu {
                 .unit("m/s")
                 .describe(format!(
                     "External road height rate under the {} wheel (used when road.source = 1)",
-                    STATION_NAMES[i]
+                    station
                 )),
             );
         }
 
-        let body: [(
-            &str,
-            u32,
-            &'static str,
-            Option<&'static str>,
-            &str,
-            fn(&PlantOutputs) -> f64,
-        ); 9] = [
+        let body: [Row<fn(&PlantOutputs) -> f64>; 9] = [
             (
                 "body.z",
                 100,
@@ -181,7 +186,7 @@ impl FmuModel for PlantFmu {
         }
 
         type StationOutput = fn(&PlantOutputs, usize) -> f64;
-        let per_station: [(&str, u32, &'static str, Option<&'static str>, &str, StationOutput); 8] = [
+        let per_station: [Row<StationOutput>; 8] = [
             (
                 "suspension[{}].deflection",
                 110,
@@ -241,19 +246,19 @@ impl FmuModel for PlantFmu {
             ),
         ];
         for (pattern, base, unit, display, meaning, read) in per_station {
-            for i in 0..STATIONS {
+            for (i, station) in STATION_NAMES.iter().enumerate() {
                 let name = pattern.replace("{}", &(i + 1).to_string());
                 let mut b = real(name, base + 1 + i as u32, move |m: &Self| read(&m.outputs, i))
                     .output()
                     .unit(unit)
-                    .describe(format!("{meaning}, {} station", STATION_NAMES[i]));
+                    .describe(format!("{meaning}, {} station", station));
                 if let Some(d) = display {
                     b = b.display_unit(d);
                 }
                 v.add(b);
             }
         }
-        for i in 0..STATIONS {
+        for (i, station) in STATION_NAMES.iter().enumerate() {
             v.add(
                 real(
                     format!("tire[{}].staticLoad", i + 1),
@@ -265,7 +270,7 @@ impl FmuModel for PlantFmu {
                 .display_unit("kN")
                 .describe(format!(
                     "Nominal static tyre load, {} station (for dynamic tyre-load ratios)",
-                    STATION_NAMES[i]
+                    station
                 )),
             );
         }
@@ -399,14 +404,7 @@ impl FmuModel for PlantFmu {
                 .parameter(|m: &mut Self, x| m.params.road.seed = x as u32 as u64)
                 .describe("Seed of the road generator: the same seed gives the same road bit for bit"),
         );
-        let road: [(
-            &str,
-            u32,
-            Option<&'static str>,
-            Option<&'static str>,
-            &str,
-            fn(&mut PlantParams) -> &mut f64,
-        ); 7] = [
+        let road: [OptionalUnitRow<fn(&mut PlantParams) -> &mut f64>; 7] = [
             (
                 names::ROAD_SPEED,
                 1300,

@@ -66,7 +66,7 @@ pub fn to_html(md: &ModelDescription, overview: &str) -> String {
             v.variability.as_str(),
             escape(&unit),
             escape(&start),
-            escape(&format!("{} {}", v.description, range).trim().to_string()),
+            escape(format!("{} {}", v.description, range).trim()),
         ));
     }
     let de = &md.default_experiment;

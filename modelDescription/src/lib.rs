@@ -345,13 +345,13 @@ pub fn effective_initial(v: &ScalarVariable) -> Option<Initial> {
 fn check_combination(v: &ScalarVariable) -> Result<(), &'static str> {
     use Causality as C;
     use Variability as V;
-    let legal = match (v.causality, v.variability) {
-        (C::Parameter | C::CalculatedParameter, V::Fixed | V::Tunable) => true,
-        (C::Input | C::Output | C::Local, V::Discrete | V::Continuous) => true,
-        (C::Output | C::Local, V::Constant) => true,
-        (C::Independent, V::Continuous) => true,
-        _ => false,
-    };
+    let legal = matches!(
+        (v.causality, v.variability),
+        (C::Parameter | C::CalculatedParameter, V::Fixed | V::Tunable)
+            | (C::Input | C::Output | C::Local, V::Discrete | V::Continuous)
+            | (C::Output | C::Local, V::Constant)
+            | (C::Independent, V::Continuous)
+    );
     if !legal {
         return Err("illegal causality/variability combination");
     }
