@@ -23,6 +23,8 @@ const STATIONS: usize = 4;
 /// A row of a table of similar variables: name, value reference, unit, display unit,
 /// meaning and accessor.
 type Row<A> = (&'static str, u32, &'static str, Option<&'static str>, &'static str, A);
+type BodyOutput = fn(&PlantOutputs) -> f64;
+type RoadField = fn(&mut PlantParams) -> &mut f64;
 type OptionalUnitRow<A> = (
     &'static str,
     u32,
@@ -132,7 +134,7 @@ impl FmuModel for PlantFmu {
             );
         }
 
-        let body: [Row<fn(&PlantOutputs) -> f64>; 9] = [
+        let body: [Row<BodyOutput>; 9] = [
             (
                 "body.z",
                 100,
@@ -404,7 +406,7 @@ impl FmuModel for PlantFmu {
                 .parameter(|m: &mut Self, x| m.params.road.seed = x as u32 as u64)
                 .describe("Seed of the road generator: the same seed gives the same road bit for bit"),
         );
-        let road: [OptionalUnitRow<fn(&mut PlantParams) -> &mut f64>; 7] = [
+        let road: [OptionalUnitRow<RoadField>; 7] = [
             (
                 names::ROAD_SPEED,
                 1300,
