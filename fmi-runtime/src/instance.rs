@@ -190,17 +190,10 @@ impl<M: FmuModel> Instance<M> {
     /// Logs a refused call and turns it into its status. Refusals never change the
     /// state: a bad argument loses nothing.
     pub fn report(&self, result: Result<Status, FmiError>) -> Status {
-        match result {
-            Ok(status) => status,
-            Err(e) => {
-                let status = match e {
-                    FmiError::Unsupported { .. } | FmiError::Model { .. } => Status::Error,
-                    _ => Status::Error,
-                };
-                self.logger.status(status, &e.to_string());
-                status
-            }
-        }
+        result.unwrap_or_else(|e| {
+            self.logger.status(Status::Error, &e.to_string());
+            Status::Error
+        })
     }
 
     /// A panic inside the model: the model may be half-updated, so only Reset (which
