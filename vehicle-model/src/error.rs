@@ -1,0 +1,30 @@
+use thiserror::Error;
+
+/// Everything that can go wrong in the plant. Names are the FMI variable
+/// names (see [`crate::names`]) so a master's log points at the variable the
+/// user set.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PlantError {
+    #[error("invalid parameter {name} = {value}: {reason}")]
+    InvalidParameter {
+        name: String,
+        value: f64,
+        reason: &'static str,
+    },
+    #[error("non-finite input {name} = {value} at t = {time} s")]
+    NonFiniteInput { name: String, value: f64, time: f64 },
+    #[error("state {state} diverged ({value}) at t = {time} s")]
+    Diverged { state: String, value: f64, time: f64 },
+    #[error("invalid communication step h = {h} s at t = {time} s: {reason}")]
+    InvalidStep { h: f64, time: f64, reason: String },
+}
+
+impl PlantError {
+    pub(crate) fn param(name: impl Into<String>, value: f64, reason: &'static str) -> Self {
+        PlantError::InvalidParameter {
+            name: name.into(),
+            value,
+            reason,
+        }
+    }
+}

@@ -1,0 +1,626 @@
+//! The 7-DOF plant (equations.md sections 2 and 4) and its fixed-step RK4.
+
+use nalgebra::{Matrix3, Matrix3x4, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::PlantError;
+use crate::params::{PlantParams, RoadSource};
+use crate::road::{RoadGenerator, RoadPoint, SNAP};
+use crate::{names, portable};
+
+/// Most solver steps one `step` call may take: beyond that the call would
+/// run for seconds to minutes, which to a master looks like a hang.
+pub const MAX_SUBSTEPS: f64 = 1e7;
+
+/// Bounds beyond which a state is treated as a blow-up rather than physics:
+/// positions m, angles rad (the small-angle model is meaningless long before
+/// 1 rad), velocities m/s or rad/s.
+const POSITION_LIMIT: f64 = 10.0;
+const ANGLE_LIMIT: f64 = 1.0;
+const RATE_LIMIT: f64 = 1e3;
+const DEFLECTION_LIMIT: f64 = 10.0;
+
+/// Road kinks closer than this many road grid steps to a substep end do not
+/// split the substep (see `integrate`).
+const KINK_MERGE: f64 = 1e-3;
+
+const STATE_LIMITS: [f64; 14] = [
+    POSITION_LIMIT,
+    ANGLE_LIMIT,
+    ANGLE_LIMIT,
+    POSITION_LIMIT,
+    POSITION_LIMIT,
+    POSITION_LIMIT,
+    POSITION_LIMIT,
+    RATE_LIMIT,
+    RATE_LIMIT,
+    RATE_LIMIT,
+    RATE_LIMIT,
+    RATE_LIMIT,
+    RATE_LIMIT,
+    RATE_LIMIT,
+];
+
+/// Everything the plant reports at its current time.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlantOutputs {
+    pub body_z: f64,
+    pub body_vz: f64,
+    pub body_az: f64,
+    pub pitch: f64,
+    pub pitch_rate: f64,
+    pub pitch_acc: f64,
+    pub roll: f64,
+    pub roll_rate: f64,
+    pub roll_acc: f64,
+    /// dy_i = z_bi - zu_i, extension positive.
+    pub deflection: [f64; 4],
+    pub deflection_rate: [f64; 4],
+    /// Passive suspension force Fp_i (eqs. 3-5), positive pulls the body down.
+    pub suspension_force: [f64; 4],
+    pub wheel_z: [f64; 4],
+    pub wheel_vz: [f64; 4],
+    /// Dynamic tyre force Ft_i (deviation from the nominal static load).
+    pub tire_force: [f64; 4],
+    /// Road applied at the current time.
+    pub road: [RoadPoint; 4],
+}
+
+/// Per-station coefficients in the form the right-hand side uses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct Station {
+    lx: f64,
+    ly: f64,
+    ka: f64,
+    ka_eps: f64,
+    ca: f64,
+    cb: f64,
+    cc: f64,
+    kw: f64,
+    cw: f64,
+    mu: f64,
+    inv_mu: f64,
+}
+
+/// Body inertia and extra load, before (nominal) or after the load time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct Body {
+    m: f64,
+    iy: f64,
+    ix: f64,
+    inv_m: f64,
+    inv_iy: f64,
+    inv_ix: f64,
+    /// dm*g, dm*g*x_L, dm*g*y_L.
+    dmg: f64,
+    dmg_x: f64,
+    dmg_y: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Cache {
+    st: [Station; 4],
+    nominal: Body,
+    loaded: Body,
+    load_time: f64,
+    /// The load position, for the potential energy of the extra weight.
+    load_x: f64,
+    load_y: f64,
+    dt: f64,
+    inv_dt: f64,
+    external: bool,
+    static_load: [f64; 4],
+}
+
+impl Cache {
+    fn new(p: &PlantParams) -> Result<Self, PlantError> {
+        let v = &p.vehicle;
+        let st = std::array::from_fn(|i| {
+            let s = &v.stations[i];
+            Station {
+                lx: s.lx,
+                ly: s.ly,
+                ka: s.ka,
+                ka_eps: s.ka * s.eps,
+                ca: s.ca,
+                cb: s.cb,
+                cc: s.cc,
+                kw: s.kw,
+                cw: s.cw,
+                mu: s.mu,
+                inv_mu: 1.0 / s.mu,
+            }
+        });
+        let body = |scale: f64, dm: f64| Body {
+            m: scale * v.mass,
+            iy: scale * v.iy,
+            ix: scale * v.ix,
+            inv_m: 1.0 / (scale * v.mass),
+            inv_iy: 1.0 / (scale * v.iy),
+            inv_ix: 1.0 / (scale * v.ix),
+            dmg: dm * v.g,
+            dmg_x: dm * v.g * p.load.x,
+            dmg_y: dm * v.g * p.load.y,
+        };
+        let r = p.load.ratio;
+        let nominal = body(1.0, 0.0);
+        let loaded = body(1.0 + r, r * v.mass);
+
+        // Nominal static loads: the minimum-norm split pinv(M)*[m g, 0, 0]
+        // (the split a symmetric layout gives, with no warp preload).
+        let mm = Matrix3x4::from_fn(|row, i| match row {
+            0 => 1.0,
+            1 => -v.stations[i].lx,
+            _ => v.stations[i].ly,
+        });
+        let mmt: Matrix3<f64> = mm * mm.transpose();
+        let scale = mmt.trace();
+        let singular = || {
+            PlantError::param(
+                names::station(0, "ly"),
+                v.stations[0].ly,
+                "the four stations are (nearly) collinear: pitch/roll support is undefined",
+            )
+        };
+        let det = mmt.determinant();
+        if det.is_nan() || det.abs() <= 1e-12 * scale * scale * scale {
+            return Err(singular());
+        }
+        let inv = mmt.try_inverse().ok_or_else(singular)?;
+        let split = mm.transpose() * (inv * Vector3::new(v.mass * v.g, 0.0, 0.0));
+        let static_load = std::array::from_fn(|i| split[i] + v.stations[i].mu * v.g);
+
+        let dt = p.solver.step;
+        Ok(Cache {
+            st,
+            nominal,
+            loaded,
+            load_time: p.load.time,
+            load_x: p.load.x,
+            load_y: p.load.y,
+            dt,
+            inv_dt: 1.0 / dt,
+            external: p.road.source == RoadSource::External,
+            static_load,
+        })
+    }
+
+    #[inline]
+    fn body_at(&self, t: f64) -> &Body {
+        if t >= self.load_time {
+            &self.loaded
+        } else {
+            &self.nominal
+        }
+    }
+}
+
+/// Suspension and tyre quantities of one station.
+struct StationState {
+    dy: f64,
+    dyd: f64,
+    fp: f64,
+    ft: f64,
+}
+
+#[inline(always)]
+fn station_state(st: &Station, i: usize, s: &[f64; 14], road: &RoadPoint) -> StationState {
+    let dy = s[0] - st.lx * s[1] + st.ly * s[2] - s[3 + i];
+    let dyd = s[7] - st.lx * s[8] + st.ly * s[9] - s[10 + i];
+    let a = dyd.abs();
+    let fp = dy * (st.ka + st.ka_eps * dy * dy) + st.ca * dyd + st.cb * a + st.cc * a.sqrt().copysign(dyd);
+    let ft = st.kw * (road.z - s[3 + i]) + st.cw * (road.vz - s[10 + i]);
+    StationState { dy, dyd, fp, ft }
+}
+
+#[inline(always)]
+fn rhs(c: &Cache, b: &Body, s: &[f64; 14], fu: &[f64; 4], road: &[RoadPoint; 4]) -> [f64; 14] {
+    let mut d = [0.0; 14];
+    d[..7].copy_from_slice(&s[7..]);
+    let (mut fz, mut my, mut mx) = (0.0, 0.0, 0.0);
+    for (i, st) in c.st.iter().enumerate() {
+        let q = station_state(st, i, s, &road[i]);
+        let f = fu[i] - q.fp;
+        fz += f;
+        my -= st.lx * f;
+        mx += st.ly * f;
+        d[10 + i] = (q.ft - f) * st.inv_mu;
+    }
+    d[7] = (fz - b.dmg) * b.inv_m;
+    d[8] = (my + b.dmg_x) * b.inv_iy;
+    d[9] = (mx - b.dmg_y) * b.inv_ix;
+    d
+}
+
+#[inline(always)]
+fn axpy(s: &[f64; 14], a: f64, k: &[f64; 14]) -> [f64; 14] {
+    std::array::from_fn(|i| s[i] + a * k[i])
+}
+
+#[inline(always)]
+fn out_of_bounds(v: f64, lim: f64) -> bool {
+    v.is_nan() || v.abs() > lim
+}
+
+fn check_state(c: &Cache, s: &[f64; 14], t: f64) -> Result<(), PlantError> {
+    for (k, (v, lim)) in s.iter().zip(STATE_LIMITS).enumerate() {
+        if out_of_bounds(*v, lim) {
+            return Err(PlantError::Diverged {
+                state: names::state(k),
+                value: *v,
+                time: t,
+            });
+        }
+    }
+    for (i, st) in c.st.iter().enumerate() {
+        let dy = s[0] - st.lx * s[1] + st.ly * s[2] - s[3 + i];
+        if out_of_bounds(dy, DEFLECTION_LIMIT) {
+            return Err(PlantError::Diverged {
+                state: names::deflection(i),
+                value: dy,
+                time: t,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The plant: seven bodies' worth of state, the road and the clock.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plant {
+    params: PlantParams,
+    cache: Cache,
+    t0: f64,
+    time: f64,
+    state: [f64; 14],
+    forces: [f64; 4],
+    road: [RoadPoint; 4],
+    generator: RoadGenerator,
+}
+
+impl Plant {
+    /// Validates `params`; the plant starts at the nominal static
+    /// equilibrium (all states 0) at time 0 with a freshly seeded road.
+    pub fn new(params: PlantParams) -> Result<Plant, PlantError> {
+        params.validate()?;
+        let cache = Cache::new(&params)?;
+        let generator = RoadGenerator::new(&params.road, params.vehicle.wheelbase(), 0.0)?;
+        let mut plant = Plant {
+            params,
+            cache,
+            t0: 0.0,
+            time: 0.0,
+            state: [0.0; 14],
+            forces: [0.0; 4],
+            road: [RoadPoint::default(); 4],
+            generator,
+        };
+        plant.road = plant.initial_road();
+        Ok(plant)
+    }
+
+    fn initial_road(&mut self) -> [RoadPoint; 4] {
+        if self.cache.external {
+            [RoadPoint::default(); 4]
+        } else {
+            self.generator.sample(self.time)
+        }
+    }
+
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Time of road grid point 0 and of the start.
+    pub fn start_time(&self) -> f64 {
+        self.t0
+    }
+
+    /// Moves the start to `t0` (FMI start time): the clock is set to `t0`
+    /// and the road generator restarts with its grid relative to `t0`; the
+    /// mechanical state is kept. A non-finite `t0` is ignored (see
+    /// [`Plant::try_set_start_time`]).
+    pub fn set_start_time(&mut self, t0: f64) {
+        let _ = self.try_set_start_time(t0);
+    }
+
+    /// [`Plant::set_start_time`] that reports a non-finite `t0`.
+    pub fn try_set_start_time(&mut self, t0: f64) -> Result<(), PlantError> {
+        let generator = RoadGenerator::new(&self.params.road, self.params.vehicle.wheelbase(), t0)?;
+        self.generator = generator;
+        self.t0 = t0;
+        self.time = t0;
+        self.road = self.initial_road();
+        Ok(())
+    }
+
+    /// Back to the state right after construction (keeping the start time).
+    pub fn reset(&mut self) {
+        self.state = [0.0; 14];
+        self.forces = [0.0; 4];
+        let t0 = self.t0;
+        self.set_start_time(t0);
+    }
+
+    /// Integrates from `time()` to `time() + h` with the actuator forces held,
+    /// in fixed RK4 steps of `solver.step` with a shorter last substep, so the
+    /// end is exactly `time() + h`. Substeps also end at the load time and,
+    /// for the built-in road, at the road's grid points (where its
+    /// interpolation has kinks; a kink within 1e-3 grid steps of a substep
+    /// end is not split off), so RK4 sees smooth inputs.
+    /// `external_road` is used (held over the step) when `road.source` is
+    /// External. On error the plant is unchanged.
+    pub fn step(&mut self, h: f64, forces: &[f64; 4], external_road: &[RoadPoint; 4]) -> Result<(), PlantError> {
+        let t_start = self.time;
+        let bad_step = |reason: String| PlantError::InvalidStep {
+            h,
+            time: t_start,
+            reason,
+        };
+        if !(h > 0.0 && h.is_finite()) {
+            return Err(bad_step("h must be finite and > 0".into()));
+        }
+        let t_end = t_start + h;
+        if t_end <= t_start {
+            return Err(bad_step("h is below the time resolution at this time".into()));
+        }
+        let substeps = h * self.cache.inv_dt;
+        if substeps > MAX_SUBSTEPS {
+            return Err(bad_step(format!(
+                "needs {substeps:.3e} solver steps of {} s (limit 1e7)",
+                self.cache.dt
+            )));
+        }
+        let use_generator = !self.cache.external && !self.generator.is_flat();
+        if use_generator {
+            let samples = h / self.generator.sample_step();
+            if samples > MAX_SUBSTEPS {
+                return Err(bad_step(format!(
+                    "needs {samples:.3e} road samples of {} s (limit 1e7)",
+                    self.generator.sample_step()
+                )));
+            }
+        }
+        for (i, f) in forces.iter().enumerate() {
+            if !f.is_finite() {
+                return Err(PlantError::NonFiniteInput {
+                    name: names::actuator_force(i),
+                    value: *f,
+                    time: t_start,
+                });
+            }
+        }
+        if self.cache.external {
+            for (i, r) in external_road.iter().enumerate() {
+                if !r.z.is_finite() {
+                    return Err(PlantError::NonFiniteInput {
+                        name: names::road_input_z(i),
+                        value: r.z,
+                        time: t_start,
+                    });
+                }
+                if !r.vz.is_finite() {
+                    return Err(PlantError::NonFiniteInput {
+                        name: names::road_input_vz(i),
+                        value: r.vz,
+                        time: t_start,
+                    });
+                }
+            }
+        }
+
+        // A state set from outside (set_state, a restored snapshot) may be
+        // garbage; name it as it is rather than after it has spread.
+        check_state(&self.cache, &self.state, t_start)?;
+
+        let checkpoint = self.generator.checkpoint();
+        let held = if self.cache.external {
+            *external_road
+        } else {
+            [RoadPoint::default(); 4]
+        };
+        match integrate(
+            &self.cache,
+            &mut self.generator,
+            use_generator,
+            self.state,
+            t_start,
+            t_end,
+            forces,
+            &held,
+        ) {
+            Ok((state, road)) => {
+                self.state = state;
+                self.road = road;
+                self.forces = *forces;
+                self.time = t_end;
+                Ok(())
+            }
+            Err(e) => {
+                if use_generator {
+                    self.generator.restore(&checkpoint);
+                }
+                Err(e)
+            }
+        }
+    }
+
+    /// All outputs at the current time, accelerations with the forces of the
+    /// last step (0 before any step).
+    pub fn outputs(&self) -> PlantOutputs {
+        let c = &self.cache;
+        let s = &self.state;
+        let d = rhs(c, c.body_at(self.time), s, &self.forces, &self.road);
+        let mut o = PlantOutputs {
+            body_z: s[0],
+            body_vz: s[7],
+            body_az: d[7],
+            pitch: s[1],
+            pitch_rate: s[8],
+            pitch_acc: d[8],
+            roll: s[2],
+            roll_rate: s[9],
+            roll_acc: d[9],
+            road: self.road,
+            ..PlantOutputs::default()
+        };
+        for (i, st) in c.st.iter().enumerate() {
+            let q = station_state(st, i, s, &self.road[i]);
+            o.deflection[i] = q.dy;
+            o.deflection_rate[i] = q.dyd;
+            o.suspension_force[i] = q.fp;
+            o.tire_force[i] = q.ft;
+            o.wheel_z[i] = s[3 + i];
+            o.wheel_vz[i] = s[10 + i];
+        }
+        o
+    }
+
+    /// [z, phi, theta, zu1..zu4, z', phi', theta', zu1'..zu4'].
+    pub fn state(&self) -> [f64; 14] {
+        self.state
+    }
+
+    /// Sets the mechanical state (same layout as [`Plant::state`]), e.g. an
+    /// initial condition for a test. A non-finite value makes the next step
+    /// fail with [`PlantError::Diverged`].
+    pub fn set_state(&mut self, s: [f64; 14]) {
+        self.state = s;
+    }
+
+    /// Forces applied during the last step.
+    pub fn last_forces(&self) -> [f64; 4] {
+        self.forces
+    }
+
+    /// Overrides the road reported by [`Plant::outputs`] (and used for the
+    /// accelerations there) until the next step, e.g. to show freshly set
+    /// road inputs in FMI initialization mode. Only for the External source.
+    pub fn set_external_road(&mut self, road: &[RoadPoint; 4]) -> Result<(), PlantError> {
+        if !self.cache.external {
+            return Ok(());
+        }
+        for (i, r) in road.iter().enumerate() {
+            if !r.z.is_finite() {
+                return Err(PlantError::NonFiniteInput {
+                    name: names::road_input_z(i),
+                    value: r.z,
+                    time: self.time,
+                });
+            }
+            if !r.vz.is_finite() {
+                return Err(PlantError::NonFiniteInput {
+                    name: names::road_input_vz(i),
+                    value: r.vz,
+                    time: self.time,
+                });
+            }
+        }
+        self.road = *road;
+        Ok(())
+    }
+
+    pub fn road_generator(&self) -> &RoadGenerator {
+        &self.generator
+    }
+
+    /// The right-hand side x' = f(t, x, Fu, road); `t` only decides whether
+    /// the load acts (t >= load.time).
+    pub fn derivatives(&self, t: f64, state: &[f64; 14], forces: &[f64; 4], road: &[RoadPoint; 4]) -> [f64; 14] {
+        rhs(&self.cache, self.cache.body_at(t), state, forces, road)
+    }
+
+    /// Nominal static tyre load per station, N: the minimum-norm split of
+    /// m*g over the stations (pinv(M)*[m g, 0, 0]) plus mu_i*g.
+    pub fn static_load_per_station(&self) -> [f64; 4] {
+        self.cache.static_load
+    }
+
+    /// Kinetic plus potential energy relative to the nominal equilibrium:
+    /// springs (with the quartic potential of the cubic term), tyres against
+    /// the current road, and the extra load's weight when it acts.
+    pub fn stored_energy(&self) -> f64 {
+        let c = &self.cache;
+        let b = c.body_at(self.time);
+        let s = &self.state;
+        let mut e = 0.5 * (b.m * s[7] * s[7] + b.iy * s[8] * s[8] + b.ix * s[9] * s[9]);
+        for (i, st) in c.st.iter().enumerate() {
+            let dy = s[0] - st.lx * s[1] + st.ly * s[2] - s[3 + i];
+            let dt = s[3 + i] - self.road[i].z;
+            e += 0.5 * st.mu * s[10 + i] * s[10 + i];
+            e += dy * dy * (0.5 * st.ka + 0.25 * st.ka_eps * dy * dy);
+            e += 0.5 * st.kw * dt * dt;
+        }
+        e + b.dmg * (s[0] - c.load_x * s[1] + c.load_y * s[2])
+    }
+}
+
+/// The substep loop of [`Plant::step`]; touches only its arguments so that
+/// the caller can commit or discard the result.
+#[allow(clippy::too_many_arguments)]
+fn integrate(
+    c: &Cache,
+    generator: &mut RoadGenerator,
+    use_generator: bool,
+    mut s: [f64; 14],
+    t_start: f64,
+    t_end: f64,
+    forces: &[f64; 4],
+    held: &[RoadPoint; 4],
+) -> Result<([f64; 14], [RoadPoint; 4]), PlantError> {
+    let tol = SNAP * c.dt;
+    let merge = KINK_MERGE * generator.sample_step();
+    let mut ta = t_start;
+    loop {
+        // Solver grid relative to the step start; a boundary within `tol`
+        // of `ta` counts as passed, so rounding never creates a sliver step.
+        let k = portable::floor((ta - t_start) * c.inv_dt + SNAP) + 1.0;
+        let mut tb = t_start + k * c.dt;
+        if use_generator {
+            // Masters' clocks drift off the road grid (t += h rounds), so a
+            // kink can sit a hair from a substep end. Splitting there would
+            // double the work for a sliver; ignoring a kink within
+            // KINK_MERGE grid steps of either end instead misplaces the road
+            // by at most KINK_MERGE * (jump in slope) * ds, micrometres.
+            let kink = generator.next_breakpoint(ta + merge);
+            if kink < tb - merge {
+                tb = kink;
+            }
+        }
+        if c.load_time > ta + tol && c.load_time < tb {
+            tb = c.load_time;
+        }
+        if tb >= t_end - tol || tb <= ta || tb.is_nan() {
+            tb = t_end;
+        }
+        let hs = tb - ta;
+        let tm = ta + 0.5 * hs;
+        // Substeps never straddle the load time, so the midpoint decides.
+        let body = c.body_at(tm);
+        let (ra, rm, rb) = if use_generator {
+            let seg = generator.segment(tm);
+            (
+                generator.eval(&seg, ta),
+                generator.eval(&seg, tm),
+                generator.eval(&seg, tb),
+            )
+        } else {
+            (*held, *held, *held)
+        };
+        let k1 = rhs(c, body, &s, forces, &ra);
+        let k2 = rhs(c, body, &axpy(&s, 0.5 * hs, &k1), forces, &rm);
+        let k3 = rhs(c, body, &axpy(&s, 0.5 * hs, &k2), forces, &rm);
+        let k4 = rhs(c, body, &axpy(&s, hs, &k3), forces, &rb);
+        let w = hs / 6.0;
+        s = std::array::from_fn(|i| s[i] + w * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]));
+        check_state(c, &s, tb)?;
+        if tb == t_end {
+            return Ok((s, rb));
+        }
+        ta = tb;
+    }
+}

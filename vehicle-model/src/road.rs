@@ -1,0 +1,478 @@
+//! Seeded ISO 8608 road (equations.md section 3).
+//!
+//! Each track is first-order filtered white noise, stepped exactly on a fixed
+//! grid `t0 + k*ds` with the noise held over a grid interval, and linearly
+//! interpolated in between. Everything that decides a grid value happens in
+//! grid order, driven by one ChaCha20 stream, so the road depends only on the
+//! seed and the parameters, never on when or how often it is queried.
+//!
+//! The rear stations see the front track of their side delayed by
+//! wheelbase / v. Instead of a ring buffer of past front values, each rear
+//! side replays the same random stream, lagging by the delay: the generator
+//! stays a few hundred bytes with no heap, so the plant can copy it freely
+//! and a failed step can rewind it exactly (see [`RoadGenerator`] checkpoints).
+
+use rand_chacha::rand_core::{RngCore, SeedableRng};
+use rand_chacha::ChaCha20Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::PlantError;
+use crate::params::RoadParams;
+use crate::{names, portable};
+
+/// Road height and rate under one station.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct RoadPoint {
+    /// m, up positive.
+    pub z: f64,
+    /// m/s.
+    pub vz: f64,
+}
+
+/// Grid-coordinate tolerance: a time within 1e-6 grid steps of a grid point
+/// counts as that grid point, so masters that accumulate `t + h` in different
+/// orders still hit grid values bit for bit.
+pub(crate) const SNAP: f64 = 1e-6;
+
+/// Side index of a track: 0 right (stations 1, 3), 1 left (stations 2, 4).
+const RIGHT: usize = 0;
+const LEFT: usize = 1;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Coeffs {
+    t0: f64,
+    ds: f64,
+    inv_ds: f64,
+    /// exp(-A*ds).
+    decay: f64,
+    /// (1 - exp(-A*ds))/A * B * sqrt(S_w/ds): multiplies a unit normal.
+    gain: f64,
+    rho: f64,
+    /// sqrt(1 - rho^2).
+    rho_c: f64,
+    /// Rear delay per side in grid steps.
+    delay: [f64; 2],
+    /// Both sides have the same delay: one rear replica serves both.
+    shared_rear: bool,
+    /// No road at all (v = 0, Gq = 0 or S_w = 0): no random draws either.
+    flat: bool,
+}
+
+/// Both tracks on one grid interval `[index, index + 1]`, with the random
+/// stream positioned to produce grid value `index + 2`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Track {
+    rng: ChaCha20Rng,
+    index: u64,
+    lo: [f64; 2],
+    hi: [f64; 2],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TrackCheckpoint {
+    word_pos: u128,
+    index: u64,
+    lo: [f64; 2],
+    hi: [f64; 2],
+}
+
+/// Uniform on [-1, 1) from the top 53 bits: exact in binary64.
+fn signed_unit(x: u64) -> f64 {
+    (x >> 11) as f64 * (1.0 / (1u64 << 52) as f64) - 1.0
+}
+
+impl Track {
+    fn new(seed: u64, c: &Coeffs) -> Self {
+        let mut t = Track {
+            rng: ChaCha20Rng::seed_from_u64(seed),
+            index: 0,
+            lo: [0.0; 2],
+            hi: [0.0; 2],
+        };
+        // Grid value 0 is the filter's start value 0; draw grid value 1.
+        t.hi = t.next_value(t.lo, c);
+        t
+    }
+
+    /// Two independent standard normals by Marsaglia's polar method: it needs
+    /// only `ln` and `sqrt`, both portable here, and yields exactly the two
+    /// normals one grid step consumes, so no spare is carried across steps.
+    fn normal_pair(&mut self) -> [f64; 2] {
+        loop {
+            let u = signed_unit(self.rng.next_u64());
+            let v = signed_unit(self.rng.next_u64());
+            let s = u * u + v * v;
+            if s < 1.0 && s > 0.0 {
+                let f = (-2.0 * portable::ln(s) / s).sqrt();
+                return [u * f, v * f];
+            }
+        }
+    }
+
+    fn next_value(&mut self, z: [f64; 2], c: &Coeffs) -> [f64; 2] {
+        let [n1, n2] = self.normal_pair();
+        // w_l = sigma*n1, w_r = sigma*(rho*n1 + sqrt(1 - rho^2)*n2).
+        let wl = n1;
+        let wr = c.rho * n1 + c.rho_c * n2;
+        let mut out = [0.0; 2];
+        out[RIGHT] = c.decay * z[RIGHT] + c.gain * wr;
+        out[LEFT] = c.decay * z[LEFT] + c.gain * wl;
+        out
+    }
+
+    fn advance_to(&mut self, j: u64, c: &Coeffs) {
+        while self.index < j {
+            self.lo = self.hi;
+            self.hi = self.next_value(self.hi, c);
+            self.index += 1;
+        }
+    }
+
+    fn checkpoint(&self) -> TrackCheckpoint {
+        TrackCheckpoint {
+            word_pos: self.rng.get_word_pos(),
+            index: self.index,
+            lo: self.lo,
+            hi: self.hi,
+        }
+    }
+
+    fn restore(&mut self, cp: &TrackCheckpoint) {
+        if self.rng.get_word_pos() != cp.word_pos {
+            self.rng.set_word_pos(cp.word_pos);
+        }
+        self.index = cp.index;
+        self.lo = cp.lo;
+        self.hi = cp.hi;
+    }
+}
+
+/// A rewind point of the generator (cheap: no copy of the RNG buffers).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadCheckpoint {
+    front: TrackCheckpoint,
+    rear: [TrackCheckpoint; 2],
+}
+
+/// The road over one interval of the front grid and of the rear grids: the
+/// four stations' values there are linear in t.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Segment {
+    /// Grid coordinate (relative to t0) where `lo` sits, per station.
+    base: [f64; 4],
+    lo: [f64; 4],
+    hi: [f64; 4],
+}
+
+fn lerp(lo: f64, hi: f64, frac: f64) -> f64 {
+    if frac.abs() <= SNAP {
+        lo
+    } else if (frac - 1.0).abs() <= SNAP {
+        hi
+    } else {
+        lo + frac * (hi - lo)
+    }
+}
+
+impl Segment {
+    #[inline]
+    fn eval_at_grid(&self, x: f64, inv_ds: f64) -> [RoadPoint; 4] {
+        let mut out = [RoadPoint::default(); 4];
+        for (i, o) in out.iter_mut().enumerate() {
+            let d = self.hi[i] - self.lo[i];
+            *o = RoadPoint {
+                z: lerp(self.lo[i], self.hi[i], x - self.base[i]),
+                vz: d * inv_ds,
+            };
+        }
+        out
+    }
+}
+
+/// The seeded road generator: one front track pair plus the rear replicas.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RoadGenerator {
+    c: Coeffs,
+    front: Track,
+    rear: [Track; 2],
+}
+
+impl RoadGenerator {
+    /// `wheelbase` is per side, [right (1-3), left (2-4)], m; `t0` is the
+    /// time of grid point 0.
+    pub fn new(road: &RoadParams, wheelbase: [f64; 2], t0: f64) -> Result<Self, PlantError> {
+        road.validate()?;
+        if !t0.is_finite() {
+            return Err(PlantError::param(names::START_TIME, t0, "must be finite"));
+        }
+        for (side, wb) in wheelbase.iter().enumerate() {
+            if !(wb.is_finite() && *wb > 0.0) {
+                return Err(PlantError::param(
+                    names::station(2 + side, "lx"),
+                    *wb,
+                    "wheelbase (front lx - rear lx) must be finite and > 0",
+                ));
+            }
+        }
+        let v = road.speed;
+        let ds = road.sample_step;
+        let a = std::f64::consts::TAU * road.nc * v;
+        let b = std::f64::consts::TAU * road.n0 * (road.gq * v).sqrt();
+        let sigma = (road.noise_intensity / ds).sqrt();
+        let em1 = portable::exp_m1(-a * ds);
+        // (1 - e^{-A ds})/A, whose limit for A -> 0 (nc = 0: a random walk) is ds.
+        let hold = if a > 0.0 { -em1 / a } else { ds };
+        let rho = road.correlation;
+        let delay = [wheelbase[0] / v / ds, wheelbase[1] / v / ds];
+        let flat = v == 0.0 || road.gq == 0.0 || road.noise_intensity == 0.0;
+        let c = Coeffs {
+            t0,
+            ds,
+            inv_ds: 1.0 / ds,
+            decay: 1.0 + em1,
+            gain: hold * b * sigma,
+            rho,
+            rho_c: ((1.0 - rho) * (1.0 + rho)).sqrt(),
+            delay,
+            shared_rear: delay[0] == delay[1],
+            flat,
+        };
+        let front = Track::new(road.seed, &c);
+        let rear = [front.clone(), front.clone()];
+        Ok(RoadGenerator { c, front, rear })
+    }
+
+    /// Time of grid point 0, s.
+    pub fn start_time(&self) -> f64 {
+        self.c.t0
+    }
+
+    pub fn sample_step(&self) -> f64 {
+        self.c.ds
+    }
+
+    /// Rear delay per side [right, left], s.
+    pub fn rear_delay(&self) -> [f64; 2] {
+        [self.c.delay[0] * self.c.ds, self.c.delay[1] * self.c.ds]
+    }
+
+    /// True when the road is identically zero (v, Gq or S_w is 0).
+    pub fn is_flat(&self) -> bool {
+        self.c.flat
+    }
+
+    /// Road under the four stations at `t`, advancing the grid as needed.
+    /// At a grid point the rate is that of the interval starting there.
+    /// Times must not go back beyond the current grid interval; if they do,
+    /// the current interval is extrapolated (the past is not stored).
+    pub fn sample(&mut self, t: f64) -> [RoadPoint; 4] {
+        let seg = self.segment(t);
+        self.eval(&seg, t)
+    }
+
+    #[inline]
+    fn grid_coord(&self, t: f64) -> f64 {
+        (t - self.c.t0) * self.c.inv_ds
+    }
+
+    /// The interval containing `t` (grid points belong to the interval they
+    /// start), for every station.
+    pub(crate) fn segment(&mut self, t: f64) -> Segment {
+        let mut seg = Segment::default();
+        if self.c.flat {
+            return seg;
+        }
+        let x = self.grid_coord(t);
+        let jf = portable::floor(x + SNAP);
+        if jf >= 0.0 {
+            // `as` saturates; 2^64 grid steps are never reached anyway.
+            self.front.advance_to(jf as u64, &self.c);
+            for i in [0, 1] {
+                seg.base[i] = self.front.index as f64;
+                seg.lo[i] = self.front.lo[i];
+                seg.hi[i] = self.front.hi[i];
+            }
+        }
+        for side in [RIGHT, LEFT] {
+            let station = 2 + side;
+            let delay = self.c.delay[side];
+            let jr = portable::floor(x - delay + SNAP);
+            // Before the delay has elapsed the rear sees the filter's start
+            // value 0 (lo = hi = 0); NaN-safe because of the `>=`.
+            if jr >= 0.0 {
+                let track = if self.c.shared_rear { 0 } else { side };
+                let rear = &mut self.rear[track];
+                rear.advance_to(jr as u64, &self.c);
+                seg.base[station] = rear.index as f64 + delay;
+                seg.lo[station] = rear.lo[side];
+                seg.hi[station] = rear.hi[side];
+            }
+        }
+        seg
+    }
+
+    #[inline]
+    pub(crate) fn eval(&self, seg: &Segment, t: f64) -> [RoadPoint; 4] {
+        seg.eval_at_grid(self.grid_coord(t), self.c.inv_ds)
+    }
+
+    /// First kink of the interpolated road strictly after `ta` (infinite
+    /// for a flat road). The solver ends substeps there so RK4 only ever
+    /// sees a road that is linear over the substep.
+    pub(crate) fn next_breakpoint(&self, ta: f64) -> f64 {
+        if self.c.flat {
+            return f64::INFINITY;
+        }
+        let x = self.grid_coord(ta);
+        let mut next = self.c.t0 + (portable::floor(x + SNAP) + 1.0) * self.c.ds;
+        let sides: &[usize] = if self.c.shared_rear { &[0] } else { &[0, 1] };
+        for &side in sides {
+            let delay = self.c.delay[side];
+            let nr = portable::floor(x - delay + SNAP) + 1.0;
+            // Kinks at negative rear grid points do not exist: the rear road
+            // is zero until rear grid point 0.
+            if nr >= 0.0 {
+                let t = self.c.t0 + (nr + delay) * self.c.ds;
+                if t < next {
+                    next = t;
+                }
+            }
+        }
+        next
+    }
+
+    pub fn checkpoint(&self) -> RoadCheckpoint {
+        RoadCheckpoint {
+            front: self.front.checkpoint(),
+            rear: [self.rear[0].checkpoint(), self.rear[1].checkpoint()],
+        }
+    }
+
+    /// Rewinds to `cp`, which must come from this generator.
+    pub fn restore(&mut self, cp: &RoadCheckpoint) {
+        self.front.restore(&cp.front);
+        self.rear[0].restore(&cp.rear[0]);
+        self.rear[1].restore(&cp.rear[1]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gen() -> RoadGenerator {
+        RoadGenerator::new(&RoadParams::default(), [4.8, 4.8], 0.0).expect("valid")
+    }
+
+    #[test]
+    fn starts_at_zero_and_rear_waits_for_the_delay() {
+        let mut g = gen();
+        let r = g.sample(0.0);
+        assert_eq!(r[0].z, 0.0);
+        assert_eq!(r[1].z, 0.0);
+        assert!(r[0].vz != 0.0);
+        for k in 0..800 {
+            let r = g.sample(k as f64 * 1e-3);
+            assert_eq!(r[2], RoadPoint::default());
+            assert_eq!(r[3], RoadPoint::default());
+        }
+        assert!((g.rear_delay()[0] - 0.864).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rear_follows_front_of_its_side() {
+        let mut front = gen();
+        let mut g = gen();
+        let delay = g.rear_delay();
+        let mut t = 0.9;
+        while t < 3.0 {
+            let r = g.sample(t);
+            let f = front.sample(t - delay[0]);
+            assert!((r[2].z - f[0].z).abs() < 1e-12, "{t}");
+            assert!((r[3].z - f[1].z).abs() < 1e-12, "{t}");
+            t += 0.000_37;
+        }
+    }
+
+    #[test]
+    fn different_wheelbases_per_side() {
+        let mut g = RoadGenerator::new(&RoadParams::default(), [4.8, 4.0], 0.0).expect("valid");
+        let mut front_r = gen();
+        let mut front_l = gen();
+        let d = g.rear_delay();
+        assert!(d[0] > d[1]);
+        for k in 0..3000 {
+            let t = 1.0 + k as f64 * 3.3e-4;
+            let r = g.sample(t);
+            let fr = front_r.sample(t - d[0]);
+            let fl = front_l.sample(t - d[1]);
+            assert!((r[2].z - fr[0].z).abs() < 1e-12);
+            assert!((r[3].z - fl[1].z).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn query_pattern_does_not_change_the_road() {
+        let mut a = gen();
+        let mut b = gen();
+        for k in 0..5000u32 {
+            let t = f64::from(k) * 1e-3;
+            // b is also probed inside every interval, as RK4 stages do.
+            for f in [0.0, 0.5, 0.5, 0.999] {
+                let _ = b.sample(t + f * 1e-3);
+            }
+            let ra = a.sample(t);
+            let rb = b.sample(t);
+            assert_eq!(ra, rb);
+        }
+    }
+
+    #[test]
+    fn flat_road_for_zero_speed() {
+        let p = RoadParams {
+            speed: 0.0,
+            ..RoadParams::default()
+        };
+        let mut g = RoadGenerator::new(&p, [4.8, 4.8], 0.0).expect("valid");
+        for k in 0..100 {
+            for r in g.sample(k as f64 * 0.1) {
+                assert_eq!(r, RoadPoint::default());
+            }
+        }
+        assert!(g.next_breakpoint(0.0).is_infinite());
+    }
+
+    #[test]
+    fn checkpoint_rewinds_exactly() {
+        let mut g = gen();
+        let _ = g.sample(1.234);
+        let cp = g.checkpoint();
+        let copy = g.clone();
+        let _ = g.sample(7.0);
+        g.restore(&cp);
+        assert_eq!(g, copy);
+        let mut copy = copy;
+        assert_eq!(g.sample(2.5), copy.sample(2.5));
+    }
+
+    #[test]
+    fn seeds_differ() {
+        let mut a = gen();
+        let p = RoadParams {
+            seed: 2,
+            ..RoadParams::default()
+        };
+        let mut b = RoadGenerator::new(&p, [4.8, 4.8], 0.0).expect("valid");
+        assert_ne!(a.sample(0.5)[0].z, b.sample(0.5)[0].z);
+    }
+
+    #[test]
+    fn breakpoints_are_grid_points() {
+        let g = gen();
+        let t = g.next_breakpoint(0.0105);
+        assert!((t - 0.011).abs() < 1e-15);
+        // Exactly on a grid point: the next one.
+        let t2 = g.next_breakpoint(0.011);
+        assert!((t2 - 0.012).abs() < 1e-15);
+    }
+}
