@@ -4,7 +4,7 @@
 
 use crate::logging::Logger;
 use crate::types::*;
-use crate::{FmiError, FmuModel, Instance};
+use crate::{FmiError, FmuModel, Instance, ValueType};
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
@@ -319,36 +319,21 @@ pub unsafe fn reset<M: FmuModel>(c: fmi2Component) -> fmi2Status {
     unsafe { guarded::<M>(c, "fmi2Reset", |i| i.reset()) }
 }
 
+/// `fmi2GetReal` and `fmi2GetInteger`, whose C element types are the Rust value types.
+///
 /// # Safety
-/// FMI 2.0 contract for `fmi2GetReal`.
-pub unsafe fn get_real<M: FmuModel>(
+/// FMI 2.0 contract for `fmi2GetReal` / `fmi2GetInteger`.
+pub unsafe fn get_values<M: FmuModel, T: ValueType>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     n: usize,
-    value: *mut f64,
+    value: *mut T,
 ) -> fmi2Status {
-    const F: &str = "fmi2GetReal";
+    let f = T::GET_FUNCTION;
     // SAFETY: forwarded contract.
     unsafe {
-        guarded::<M>(c, F, |i| {
-            i.get_real(input_slice(vr, n, F, "vr")?, output_slice(value, n, F, "value")?)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2GetInteger`.
-pub unsafe fn get_integer<M: FmuModel>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *mut fmi2Integer,
-) -> fmi2Status {
-    const F: &str = "fmi2GetInteger";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            i.get_integer(input_slice(vr, n, F, "vr")?, output_slice(value, n, F, "value")?)
+        guarded::<M>(c, f, |i| {
+            i.get(input_slice(vr, n, f, "vr")?, output_slice(value, n, f, "value")?)
         })
     }
 }
@@ -368,7 +353,7 @@ pub unsafe fn get_boolean<M: FmuModel>(
             let refs = input_slice(vr, n, F, "vr")?;
             let out = output_slice(value, n, F, "value")?;
             let mut values = vec![false; n];
-            let status = i.get_boolean(refs, &mut values)?;
+            let status = i.get(refs, &mut values)?;
             for (o, v) in out.iter_mut().zip(values) {
                 *o = if v { fmi2True } else { fmi2False };
             }
@@ -395,36 +380,21 @@ pub unsafe fn get_string<M: FmuModel>(
     }
 }
 
+/// `fmi2SetReal` and `fmi2SetInteger`, whose C element types are the Rust value types.
+///
 /// # Safety
-/// FMI 2.0 contract for `fmi2SetReal`.
-pub unsafe fn set_real<M: FmuModel>(
+/// FMI 2.0 contract for `fmi2SetReal` / `fmi2SetInteger`.
+pub unsafe fn set_values<M: FmuModel, T: ValueType>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     n: usize,
-    value: *const f64,
+    value: *const T,
 ) -> fmi2Status {
-    const F: &str = "fmi2SetReal";
+    let f = T::SET_FUNCTION;
     // SAFETY: forwarded contract.
     unsafe {
-        guarded::<M>(c, F, |i| {
-            i.set_real(input_slice(vr, n, F, "vr")?, input_slice(value, n, F, "value")?)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2SetInteger`.
-pub unsafe fn set_integer<M: FmuModel>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *const fmi2Integer,
-) -> fmi2Status {
-    const F: &str = "fmi2SetInteger";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            i.set_integer(input_slice(vr, n, F, "vr")?, input_slice(value, n, F, "value")?)
+        guarded::<M>(c, f, |i| {
+            i.set(input_slice(vr, n, f, "vr")?, input_slice(value, n, f, "value")?)
         })
     }
 }
@@ -443,7 +413,7 @@ pub unsafe fn set_boolean<M: FmuModel>(
         guarded::<M>(c, F, |i| {
             let refs = input_slice(vr, n, F, "vr")?;
             let values: Vec<bool> = input_slice(value, n, F, "value")?.iter().map(|&b| b != 0).collect();
-            i.set_boolean(refs, &values)
+            i.set(refs, &values)
         })
     }
 }
@@ -761,7 +731,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_real::<$model>(c, vr, n, value) }
+                unsafe { abi::get_values::<$model, fmi2Real>(c, vr, n, value) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetInteger(
@@ -771,7 +741,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2Integer,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_integer::<$model>(c, vr, n, value) }
+                unsafe { abi::get_values::<$model, fmi2Integer>(c, vr, n, value) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetBoolean(
@@ -801,7 +771,7 @@ macro_rules! export_fmi2 {
                 value: *const fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::set_real::<$model>(c, vr, n, value) }
+                unsafe { abi::set_values::<$model, fmi2Real>(c, vr, n, value) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetInteger(
@@ -811,7 +781,7 @@ macro_rules! export_fmi2 {
                 value: *const fmi2Integer,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::set_integer::<$model>(c, vr, n, value) }
+                unsafe { abi::set_values::<$model, fmi2Integer>(c, vr, n, value) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetBoolean(

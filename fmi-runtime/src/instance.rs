@@ -3,7 +3,7 @@
 use crate::logging::{Category, Logger};
 use crate::resource::resource_path;
 use crate::state::SavedState;
-use crate::table::{Access, Table, ValueKind};
+use crate::table::{Table, ValueKind, ValueType};
 use crate::types::Status;
 use crate::{describe, FmiError, FmuModel};
 use model_description::Causality;
@@ -320,27 +320,25 @@ impl<M: FmuModel> Instance<M> {
     fn variable(&self, function: &'static str, kind: ValueKind, vr: u32) -> Result<&crate::Variable<M>, FmiError> {
         self.table.lookup(kind, vr).ok_or(FmiError::UnknownValueReference {
             function,
-            kind: match kind {
-                ValueKind::Real => "Real",
-                ValueKind::Integer => "Integer",
-                ValueKind::Boolean => "Boolean",
-            },
+            kind: kind.name(),
             value_reference: vr,
         })
     }
 
-    pub fn get_real(&self, vrs: &[u32], values: &mut [f64]) -> Result<Status, FmiError> {
-        const F: &str = "fmi2GetReal";
-        self.require(F, allowed::GET)?;
+    /// `fmi2GetReal`, `fmi2GetInteger`, `fmi2GetBoolean`: one loop for all value types.
+    pub fn get<T: ValueType>(&self, vrs: &[u32], values: &mut [T]) -> Result<Status, FmiError> {
+        let function = T::GET_FUNCTION;
+        self.require(function, allowed::GET)?;
         for (vr, out) in vrs.iter().zip(values.iter_mut()) {
-            let v = self.variable(F, ValueKind::Real, *vr)?;
-            if let Access::Real { get, .. } = &v.access {
+            let v = self.variable(function, T::KIND, *vr)?;
+            if let Some(get) = T::getter(&v.access) {
                 let value = get(&self.model);
-                if !value.is_finite() {
+                // A model must never hand NaN to the master, even through a bug.
+                if let Some(x) = value.as_real().filter(|x| !x.is_finite()) {
                     return Err(FmiError::NonFinite {
-                        function: F,
+                        function,
                         name: v.name.clone(),
-                        value,
+                        value: x,
                     });
                 }
                 *out = value;
@@ -349,23 +347,28 @@ impl<M: FmuModel> Instance<M> {
         Ok(Status::Ok)
     }
 
-    pub fn get_integer(&self, vrs: &[u32], values: &mut [i32]) -> Result<Status, FmiError> {
-        const F: &str = "fmi2GetInteger";
-        self.require(F, allowed::GET)?;
-        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
-            if let Access::Integer { get, .. } = &self.variable(F, ValueKind::Integer, *vr)?.access {
-                *out = get(&self.model);
+    /// `fmi2SetReal`, `fmi2SetInteger`, `fmi2SetBoolean`. All values are checked before any
+    /// is stored, so a refused call changes nothing.
+    pub fn set<T: ValueType>(&mut self, vrs: &[u32], values: &[T]) -> Result<Status, FmiError> {
+        let function = T::SET_FUNCTION;
+        self.require(function, allowed::SET)?;
+        for (vr, &value) in vrs.iter().zip(values) {
+            let v = self.variable(function, T::KIND, *vr)?;
+            self.check_settable(function, v)?;
+            if let Some(x) = value.as_real() {
+                if !x.is_finite() {
+                    return Err(FmiError::NonFinite {
+                        function,
+                        name: v.name.clone(),
+                        value: x,
+                    });
+                }
+                Self::check_range(function, v, x)?;
             }
         }
-        Ok(Status::Ok)
-    }
-
-    pub fn get_boolean(&self, vrs: &[u32], values: &mut [bool]) -> Result<Status, FmiError> {
-        const F: &str = "fmi2GetBoolean";
-        self.require(F, allowed::GET)?;
-        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
-            if let Access::Boolean { get, .. } = &self.variable(F, ValueKind::Boolean, *vr)?.access {
-                *out = get(&self.model);
+        for (vr, &value) in vrs.iter().zip(values) {
+            if let Some(set) = self.table.lookup(T::KIND, *vr).and_then(|v| T::setter(&v.access)) {
+                set(&mut self.model, value);
             }
         }
         Ok(Status::Ok)
@@ -428,67 +431,6 @@ impl<M: FmuModel> Instance<M> {
             });
         }
         Ok(())
-    }
-
-    /// All values are checked before any is stored, so a refused call changes nothing.
-    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<Status, FmiError> {
-        const F: &str = "fmi2SetReal";
-        self.require(F, allowed::SET)?;
-        for (vr, &value) in vrs.iter().zip(values) {
-            let v = self.variable(F, ValueKind::Real, *vr)?;
-            self.check_settable(F, v)?;
-            if !value.is_finite() {
-                return Err(FmiError::NonFinite {
-                    function: F,
-                    name: v.name.clone(),
-                    value,
-                });
-            }
-            Self::check_range(F, v, value)?;
-        }
-        for (vr, &value) in vrs.iter().zip(values) {
-            if let Some(Access::Real { set: Some(set), .. }) =
-                self.table.lookup(ValueKind::Real, *vr).map(|v| &v.access)
-            {
-                set(&mut self.model, value);
-            }
-        }
-        Ok(Status::Ok)
-    }
-
-    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<Status, FmiError> {
-        const F: &str = "fmi2SetInteger";
-        self.require(F, allowed::SET)?;
-        for (vr, &value) in vrs.iter().zip(values) {
-            let v = self.variable(F, ValueKind::Integer, *vr)?;
-            self.check_settable(F, v)?;
-            Self::check_range(F, v, f64::from(value))?;
-        }
-        for (vr, &value) in vrs.iter().zip(values) {
-            if let Some(Access::Integer { set: Some(set), .. }) =
-                self.table.lookup(ValueKind::Integer, *vr).map(|v| &v.access)
-            {
-                set(&mut self.model, value);
-            }
-        }
-        Ok(Status::Ok)
-    }
-
-    pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Result<Status, FmiError> {
-        const F: &str = "fmi2SetBoolean";
-        self.require(F, allowed::SET)?;
-        for vr in vrs {
-            let v = self.variable(F, ValueKind::Boolean, *vr)?;
-            self.check_settable(F, v)?;
-        }
-        for (vr, &value) in vrs.iter().zip(values) {
-            if let Some(Access::Boolean { set: Some(set), .. }) =
-                self.table.lookup(ValueKind::Boolean, *vr).map(|v| &v.access)
-            {
-                set(&mut self.model, value);
-            }
-        }
-        Ok(Status::Ok)
     }
 
     fn snapshot(&self) -> SavedState<M> {

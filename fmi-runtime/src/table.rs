@@ -60,30 +60,92 @@ pub struct Variable<M> {
     pub dependencies: Vec<String>,
 }
 
-/// The value types a variable can have, and how each is wrapped into an [`Access`].
+/// The value types a variable can have: how each is wrapped into an [`Access`], found in
+/// one, and named in the FMI functions that read and write it.
 pub trait ValueType: Copy + 'static {
     const DEFAULT_VARIABILITY: Variability;
+    const KIND: ValueKind;
+    const GET_FUNCTION: &'static str;
+    const SET_FUNCTION: &'static str;
     fn access<M>(get: Getter<M, Self>, set: Option<Setter<M, Self>>) -> Access<M>;
+    fn getter<M>(access: &Access<M>) -> Option<&Getter<M, Self>>;
+    fn setter<M>(access: &Access<M>) -> Option<&Setter<M, Self>>;
+    /// The value as a number for finiteness and range checks; `None` for Booleans.
+    fn as_real(self) -> Option<f64>;
 }
 
 impl ValueType for f64 {
     const DEFAULT_VARIABILITY: Variability = Variability::Continuous;
+    const KIND: ValueKind = ValueKind::Real;
+    const GET_FUNCTION: &'static str = "fmi2GetReal";
+    const SET_FUNCTION: &'static str = "fmi2SetReal";
     fn access<M>(get: Getter<M, f64>, set: Option<Setter<M, f64>>) -> Access<M> {
         Access::Real { get, set }
+    }
+    fn getter<M>(access: &Access<M>) -> Option<&Getter<M, f64>> {
+        match access {
+            Access::Real { get, .. } => Some(get),
+            _ => None,
+        }
+    }
+    fn setter<M>(access: &Access<M>) -> Option<&Setter<M, f64>> {
+        match access {
+            Access::Real { set, .. } => set.as_ref(),
+            _ => None,
+        }
+    }
+    fn as_real(self) -> Option<f64> {
+        Some(self)
     }
 }
 
 impl ValueType for i32 {
     const DEFAULT_VARIABILITY: Variability = Variability::Discrete;
+    const KIND: ValueKind = ValueKind::Integer;
+    const GET_FUNCTION: &'static str = "fmi2GetInteger";
+    const SET_FUNCTION: &'static str = "fmi2SetInteger";
     fn access<M>(get: Getter<M, i32>, set: Option<Setter<M, i32>>) -> Access<M> {
         Access::Integer { get, set }
+    }
+    fn getter<M>(access: &Access<M>) -> Option<&Getter<M, i32>> {
+        match access {
+            Access::Integer { get, .. } => Some(get),
+            _ => None,
+        }
+    }
+    fn setter<M>(access: &Access<M>) -> Option<&Setter<M, i32>> {
+        match access {
+            Access::Integer { set, .. } => set.as_ref(),
+            _ => None,
+        }
+    }
+    fn as_real(self) -> Option<f64> {
+        Some(f64::from(self))
     }
 }
 
 impl ValueType for bool {
     const DEFAULT_VARIABILITY: Variability = Variability::Discrete;
+    const KIND: ValueKind = ValueKind::Boolean;
+    const GET_FUNCTION: &'static str = "fmi2GetBoolean";
+    const SET_FUNCTION: &'static str = "fmi2SetBoolean";
     fn access<M>(get: Getter<M, bool>, set: Option<Setter<M, bool>>) -> Access<M> {
         Access::Boolean { get, set }
+    }
+    fn getter<M>(access: &Access<M>) -> Option<&Getter<M, bool>> {
+        match access {
+            Access::Boolean { get, .. } => Some(get),
+            _ => None,
+        }
+    }
+    fn setter<M>(access: &Access<M>) -> Option<&Setter<M, bool>> {
+        match access {
+            Access::Boolean { set, .. } => set.as_ref(),
+            _ => None,
+        }
+    }
+    fn as_real(self) -> Option<f64> {
+        None
     }
 }
 
@@ -310,6 +372,16 @@ pub enum ValueKind {
     Real,
     Integer,
     Boolean,
+}
+
+impl ValueKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            ValueKind::Real => "Real",
+            ValueKind::Integer => "Integer",
+            ValueKind::Boolean => "Boolean",
+        }
+    }
 }
 
 impl<M: FmuModel> Table<M> {

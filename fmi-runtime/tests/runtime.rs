@@ -108,7 +108,7 @@ fn initialized() -> Instance<Toy> {
 
 fn x_of(i: &Instance<Toy>) -> f64 {
     let mut out = [0.0];
-    i.get_real(&[2], &mut out).unwrap();
+    i.get(&[2], &mut out).unwrap();
     out[0]
 }
 
@@ -132,7 +132,7 @@ fn calls_out_of_sequence_are_refused_without_changing_state() {
         Err(FmiError::IllegalCall { .. })
     ));
     let mut out = [0.0];
-    assert!(matches!(i.get_real(&[2], &mut out), Err(FmiError::IllegalCall { .. })));
+    assert!(matches!(i.get(&[2], &mut out), Err(FmiError::IllegalCall { .. })));
     assert!(matches!(i.terminate(), Err(FmiError::IllegalCall { .. })));
     assert_eq!(i.state(), MachineState::Instantiated);
     i.enter_initialization_mode().unwrap();
@@ -148,26 +148,20 @@ fn bad_values_are_refused_and_nothing_is_stored() {
     let mut i = fresh();
     i.enter_initialization_mode().unwrap();
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-        assert!(matches!(
-            i.set_real(&[3, 1], &[2.0, bad]),
-            Err(FmiError::NonFinite { .. })
-        ));
+        assert!(matches!(i.set(&[3, 1], &[2.0, bad]), Err(FmiError::NonFinite { .. })));
     }
     assert!(matches!(
-        i.set_real(&[99], &[1.0]),
+        i.set(&[99], &[1.0]),
         Err(FmiError::UnknownValueReference { .. })
     ));
     assert!(
-        matches!(i.set_real(&[2], &[1.0]), Err(FmiError::NotSettable { .. })),
+        matches!(i.set(&[2], &[1.0]), Err(FmiError::NotSettable { .. })),
         "an output"
     );
-    assert!(matches!(i.set_integer(&[1], &[4]), Err(FmiError::OutOfRange { .. })));
-    assert!(matches!(
-        i.set_integer(&[3], &[1]),
-        Err(FmiError::UnknownValueReference { .. })
-    ));
+    assert!(matches!(i.set(&[1], &[4]), Err(FmiError::OutOfRange { .. })));
+    assert!(matches!(i.set(&[3], &[1]), Err(FmiError::UnknownValueReference { .. })));
     let mut g = [0.0];
-    i.get_real(&[3], &mut g).unwrap();
+    i.get(&[3], &mut g).unwrap();
     assert_eq!(
         g[0], 1.0,
         "the valid first value of a refused call is not stored either"
@@ -177,12 +171,9 @@ fn bad_values_are_refused_and_nothing_is_stored() {
 #[test]
 fn fixed_parameters_are_refused_after_initialization_but_inputs_and_tunables_are_not() {
     let mut i = initialized();
-    assert!(matches!(i.set_real(&[3], &[2.0]), Err(FmiError::NotSettable { .. })));
-    assert!(matches!(
-        i.set_boolean(&[1], &[false]),
-        Err(FmiError::NotSettable { .. })
-    ));
-    i.set_real(&[1, 4], &[1.0, 50.0]).unwrap();
+    assert!(matches!(i.set(&[3], &[2.0]), Err(FmiError::NotSettable { .. })));
+    assert!(matches!(i.set(&[1], &[false]), Err(FmiError::NotSettable { .. })));
+    i.set(&[1, 4], &[1.0, 50.0]).unwrap();
     assert_eq!(i.state(), MachineState::StepComplete);
 }
 
@@ -190,11 +181,11 @@ fn fixed_parameters_are_refused_after_initialization_but_inputs_and_tunables_are
 fn a_bad_parameter_fails_initialization_and_can_be_corrected() {
     let mut i = fresh();
     i.enter_initialization_mode().unwrap();
-    i.set_real(&[3], &[-1.0]).unwrap();
+    i.set(&[3], &[-1.0]).unwrap();
     let err = i.exit_initialization_mode().unwrap_err();
     assert!(err.to_string().contains("gain"), "{err}");
     assert_eq!(i.state(), MachineState::InitializationMode);
-    i.set_real(&[3], &[2.0]).unwrap();
+    i.set(&[3], &[2.0]).unwrap();
     i.exit_initialization_mode().unwrap();
     assert_eq!(i.state(), MachineState::StepComplete);
 }
@@ -209,7 +200,7 @@ fn step_sizes_and_communication_points_are_checked() {
         );
     }
     assert!(matches!(i.do_step(0.5, 0.1), Err(FmiError::InvalidArgument { .. })));
-    i.set_real(&[1], &[1.0]).unwrap();
+    i.set(&[1], &[1.0]).unwrap();
     // A master that accumulates t + h with round-off is accepted.
     let mut t = 0.0;
     for _ in 0..10 {
@@ -233,9 +224,9 @@ fn stop_time_is_enforced() {
 #[test]
 fn a_failing_step_loses_nothing_and_reset_recovers() {
     let mut i = initialized();
-    i.set_real(&[1], &[1.0]).unwrap();
+    i.set(&[1], &[1.0]).unwrap();
     i.do_step(0.0, 0.5).unwrap();
-    i.set_real(&[1], &[1e6]).unwrap();
+    i.set(&[1], &[1e6]).unwrap();
     let err = i.do_step(0.5, 0.5).unwrap_err();
     assert!(err.to_string().contains("diverged"), "{err}");
     assert_eq!(i.state(), MachineState::Error);
@@ -249,7 +240,7 @@ fn a_failing_step_loses_nothing_and_reset_recovers() {
 #[test]
 fn fmu_states_restore_exactly_and_foreign_ones_are_refused() {
     let mut i = initialized();
-    i.set_real(&[1], &[0.3]).unwrap();
+    i.set(&[1], &[0.3]).unwrap();
     i.do_step(0.0, 0.1).unwrap();
     let saved = i.get_fmu_state(0).unwrap();
     i.do_step(0.1, 0.1).unwrap();
