@@ -3,6 +3,8 @@
 //! written by each FMU crate's `describe` binary from its variable table, never by
 //! loading the built library.
 
+mod ssp;
+
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -163,7 +165,8 @@ fn main() -> ExitCode {
             FMUS.iter()
                 .map(|fmu| package(fmu, &target, &dist))
                 .collect::<Result<Vec<_>, _>>()
-        });
+        })
+        .and_then(|archives| ssp::write(&target, &dist, archives));
     match result {
         Ok(archives) => {
             for a in archives {
