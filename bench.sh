@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Native performance figures (issue 6): ns per fmi2DoStep of each packaged FMU
+# alone and per coupled step through the C ABI, and the 20 s paper run through
+# the native runner (wall time, real-time factor). Prints figures, asserts nothing.
+#
+#   ./bench.sh [--steps N] [--step H] [--repeat R] [--stop-time T]
+#
+# The options go to `cosim-run bench`. Builds the FMUs first if dist/ lacks them.
+set -euo pipefail
+cd "$(dirname "$0")"
+target="${CARGO_TARGET_DIR:-target}"
+plant=dist/HeavyVehicle7Dof.fmu
+controller=dist/CfabcController.fmu
+
+if [[ ! -f $plant || ! -f $controller ]]; then
+    cargo run --release -p packaging
+fi
+cargo build --release -p cosim-runner
+
+echo "machine: $(nproc) CPUs, $(lscpu | sed -n 's/^Model name: *//p' | head -n 1), $(uname -sr), $(rustc --version)"
+"$target/release/cosim-run" bench --plant "$plant" --controller "$controller" "$@"
+
+# The command line end to end, as a sweep task runs it: every output to CSV, metrics to JSON.
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+best=
+for _ in 1 2 3; do
+    start=$(date +%s%N)
+    "$target/release/cosim-run" "$plant" "$controller" --csv "$tmp/paper.csv" --json "$tmp/paper.json" >/dev/null
+    ms=$((($(date +%s%N) - start) / 1000000))
+    if [[ -z $best || $ms -lt $best ]]; then best=$ms; fi
+done
+echo "  cosim-run process, 20 s paper run, CSV ($(du -h "$tmp/paper.csv" | cut -f1)) + JSON written: ${best} ms wall (best of 3)"

@@ -1,0 +1,359 @@
+//! Command-line parsing (hand-written: the options are few and the workspace
+//! carries no argument-parser dependency).
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+
+use crate::error::{Error, Result};
+use crate::sim::RunConfig;
+
+pub const USAGE: &str = "\
+usage: cosim-run [OPTIONS] --plant PLANT.fmu --controller CONTROLLER.fmu
+       cosim-run [OPTIONS] PLANT.fmu CONTROLLER.fmu
+       cosim-run bench [--plant P] [--controller C] [--steps N] [--step H] [--repeat R] [--stop-time T]
+
+Couples two FMI 2.0 Co-Simulation FMUs by equal names (every input of one whose
+name equals an output of the other), runs them fixed-step and reports metrics.
+
+options:
+  --plant PATH             first FMU (\"plant\")
+  --controller PATH        second FMU (\"controller\")
+  --stop-time SECONDS      stop time (default: the FMUs' DefaultExperiment)
+  --step SECONDS           communication step (default: the FMUs' DefaultExperiment)
+  --start-values NAME=VAL  set a parameter or input before initialization, in every
+                           FMU that has it (plant:NAME or controller:NAME for one);
+                           repeatable
+  --outputs A,B,...        variables written to the CSV (default: every output of
+                           both FMUs); repeatable
+  --csv OUT                write the time series (time + outputs) as CSV; - for stdout
+  --json OUT               write the metrics as JSON; - for stdout
+  -v, --verbose            print the connections and the FMUs' log messages on stderr
+  --fmu-logging            instantiate with loggingOn = true (implies --verbose)
+  -h, --help               this text
+  -V, --version            the version
+
+bench (prints figures; defaults: dist/HeavyVehicle7Dof.fmu, dist/CfabcController.fmu,
+20000 steps of 0.001 s, best of 5, a 20 s coupled run):
+  ns per fmi2DoStep of each FMU alone (inputs held), ns per coupled step
+  (get, set and DoStep of both), and the native runner's wall time and
+  real-time factor for the whole run.";
+
+/// Where a report goes.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Sink {
+    Stdout,
+    File(PathBuf),
+}
+
+#[derive(Clone, Debug)]
+pub struct RunArgs {
+    pub fmus: [PathBuf; 2],
+    pub config: RunConfig,
+    pub csv: Option<Sink>,
+    pub json: Option<Sink>,
+    pub verbose: bool,
+}
+
+#[derive(Clone, Debug)]
+pub struct BenchArgs {
+    pub fmus: [PathBuf; 2],
+    pub steps: u64,
+    pub step: f64,
+    pub repeat: u32,
+    pub stop_time: f64,
+    pub verbose: bool,
+}
+
+#[derive(Clone, Debug)]
+pub enum Command {
+    Run(Box<RunArgs>),
+    Bench(BenchArgs),
+    Help,
+    Version,
+}
+
+fn usage(msg: impl Into<String>) -> Error {
+    Error::Usage(msg.into())
+}
+
+struct Args {
+    items: std::vec::IntoIter<String>,
+}
+
+impl Args {
+    /// Splits `--name=value` into an option and its value.
+    fn next(&mut self) -> Option<(String, Option<String>)> {
+        let arg = self.items.next()?;
+        if let Some(body) = arg.strip_prefix("--") {
+            if let Some((name, value)) = body.split_once('=') {
+                return Some((format!("--{name}"), Some(value.to_owned())));
+            }
+        }
+        Some((arg, None))
+    }
+
+    fn value(&mut self, option: &str, inline: Option<String>) -> Result<String> {
+        match inline {
+            Some(v) => Ok(v),
+            None => self
+                .items
+                .next()
+                .ok_or_else(|| usage(format!("{option} needs a value"))),
+        }
+    }
+}
+
+fn number(option: &str, text: &str) -> Result<f64> {
+    match text.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(usage(format!("{option}: not a positive number: '{text}'"))),
+    }
+}
+
+fn count(option: &str, text: &str) -> Result<u64> {
+    match text.trim().parse::<u64>() {
+        Ok(n) if n > 0 => Ok(n),
+        _ => Err(usage(format!("{option}: not a positive whole number: '{text}'"))),
+    }
+}
+
+fn once<T>(slot: &mut Option<T>, option: &str, value: T) -> Result<()> {
+    if slot.is_some() {
+        return Err(usage(format!("{option} given twice")));
+    }
+    *slot = Some(value);
+    Ok(())
+}
+
+fn sink(text: String) -> Sink {
+    if text == "-" {
+        Sink::Stdout
+    } else {
+        Sink::File(PathBuf::from(text))
+    }
+}
+
+/// Parses the arguments after the program name.
+pub fn parse(args: impl IntoIterator<Item = OsString>) -> Result<Command> {
+    let items = args
+        .into_iter()
+        .map(|a| {
+            a.into_string()
+                .map_err(|a| usage(format!("argument is not valid UTF-8: {a:?}")))
+        })
+        .collect::<Result<Vec<String>>>()?;
+    let bench = items.first().is_some_and(|a| a == "bench");
+    let mut args = Args {
+        items: items
+            .into_iter()
+            .skip(usize::from(bench))
+            .collect::<Vec<_>>()
+            .into_iter(),
+    };
+
+    let (mut plant, mut controller) = (None, None);
+    let mut positional: Vec<PathBuf> = Vec::new();
+    let (mut stop_time, mut step, mut csv, mut json) = (None, None, None, None);
+    let (mut steps, mut repeat) = (None, None);
+    let mut start_values = Vec::new();
+    let mut outputs: Option<Vec<String>> = None;
+    let mut verbose = false;
+    let mut fmu_logging = false;
+
+    while let Some((arg, inline)) = args.next() {
+        match arg.as_str() {
+            "-h" | "--help" => return Ok(Command::Help),
+            "-V" | "--version" => return Ok(Command::Version),
+            "-v" | "--verbose" => verbose = true,
+            "--fmu-logging" => {
+                fmu_logging = true;
+                verbose = true;
+            }
+            "--plant" => once(&mut plant, &arg, PathBuf::from(args.value(&arg, inline)?))?,
+            "--controller" => once(&mut controller, &arg, PathBuf::from(args.value(&arg, inline)?))?,
+            "--stop-time" => {
+                let v = args.value(&arg, inline)?;
+                once(&mut stop_time, &arg, number(&arg, &v)?)?
+            }
+            "--step" => {
+                let v = args.value(&arg, inline)?;
+                once(&mut step, &arg, number(&arg, &v)?)?
+            }
+            "--start-values" | "--start-value" if !bench => {
+                let v = args.value(&arg, inline)?;
+                let Some((name, value)) = v.split_once('=') else {
+                    return Err(usage(format!("{arg}: expected NAME=VALUE, got '{v}'")));
+                };
+                if name.trim().is_empty() {
+                    return Err(usage(format!("{arg}: empty variable name in '{v}'")));
+                }
+                start_values.push((name.trim().to_owned(), value.to_owned()));
+            }
+            "--outputs" if !bench => {
+                let v = args.value(&arg, inline)?;
+                let names: Vec<String> = v
+                    .split(',')
+                    .map(str::trim)
+                    .filter(|s| !s.is_empty())
+                    .map(str::to_owned)
+                    .collect();
+                if names.is_empty() {
+                    return Err(usage(format!("{arg}: no variable names in '{v}'")));
+                }
+                outputs.get_or_insert_with(Vec::new).extend(names);
+            }
+            "--csv" if !bench => once(&mut csv, &arg, sink(args.value(&arg, inline)?))?,
+            "--json" if !bench => once(&mut json, &arg, sink(args.value(&arg, inline)?))?,
+            "--steps" if bench => {
+                let v = args.value(&arg, inline)?;
+                once(&mut steps, &arg, count(&arg, &v)?)?
+            }
+            "--repeat" if bench => {
+                let v = args.value(&arg, inline)?;
+                let n = count(&arg, &v)?;
+                once(
+                    &mut repeat,
+                    &arg,
+                    u32::try_from(n).map_err(|_| usage(format!("{arg}: too large: {v}")))?,
+                )?
+            }
+            a if a.starts_with('-') && a != "-" => {
+                let what = if bench { "bench option" } else { "option" };
+                return Err(usage(format!("unknown {what} '{a}' (see --help)")));
+            }
+            _ if bench => {
+                return Err(usage(format!(
+                    "unexpected argument '{arg}' (use --plant / --controller)"
+                )))
+            }
+            _ => positional.push(PathBuf::from(arg)),
+        }
+    }
+
+    if positional.len() > 2 {
+        return Err(usage(format!(
+            "too many FMUs: {} given, two expected",
+            positional.len()
+        )));
+    }
+    let mut positional = positional.into_iter();
+    let plant = plant.or_else(|| positional.next());
+    let controller = controller.or_else(|| positional.next());
+    if let Some(extra) = positional.next() {
+        return Err(usage(format!("unexpected argument '{}'", extra.display())));
+    }
+
+    if bench {
+        return Ok(Command::Bench(BenchArgs {
+            fmus: [
+                plant.unwrap_or_else(|| PathBuf::from("dist/HeavyVehicle7Dof.fmu")),
+                controller.unwrap_or_else(|| PathBuf::from("dist/CfabcController.fmu")),
+            ],
+            steps: steps.unwrap_or(20_000),
+            step: step.unwrap_or(1e-3),
+            repeat: repeat.unwrap_or(5),
+            stop_time: stop_time.unwrap_or(20.0),
+            verbose,
+        }));
+    }
+    let (Some(plant), Some(controller)) = (plant, controller) else {
+        return Err(usage(
+            "two FMUs are needed: --plant PATH --controller PATH (or two positional paths)",
+        ));
+    };
+    if csv == Some(Sink::Stdout) && json == Some(Sink::Stdout) {
+        return Err(usage("--csv - and --json - cannot both write to stdout"));
+    }
+    Ok(Command::Run(Box::new(RunArgs {
+        fmus: [plant, controller],
+        config: RunConfig {
+            stop_time,
+            step,
+            start_values,
+            outputs,
+            logging_on: fmu_logging,
+            ..RunConfig::default()
+        },
+        csv,
+        json,
+        verbose,
+    })))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(args: &[&str]) -> Result<Command> {
+        parse(args.iter().map(OsString::from))
+    }
+
+    #[test]
+    fn positional_and_named_fmus() {
+        let Ok(Command::Run(r)) = p(&["a.fmu", "b.fmu", "--stop-time=2", "--step", "0.001"]) else {
+            panic!("parse failed")
+        };
+        assert_eq!(r.fmus, [PathBuf::from("a.fmu"), PathBuf::from("b.fmu")]);
+        assert_eq!(r.config.stop_time, Some(2.0));
+        assert_eq!(r.config.step, Some(0.001));
+        let Ok(Command::Run(r)) = p(&["--controller", "c.fmu", "--plant", "p.fmu"]) else {
+            panic!("parse failed")
+        };
+        assert_eq!(r.fmus, [PathBuf::from("p.fmu"), PathBuf::from("c.fmu")]);
+    }
+
+    #[test]
+    fn start_values_and_outputs() {
+        let Ok(Command::Run(r)) = p(&[
+            "a",
+            "b",
+            "--start-values",
+            "mode=0",
+            "--start-values=load.ratio=0.2",
+            "--outputs",
+            "body.z, body.az",
+            "--outputs",
+            "mode",
+        ]) else {
+            panic!("parse failed")
+        };
+        assert_eq!(
+            r.config.start_values,
+            vec![("mode".into(), "0".into()), ("load.ratio".into(), "0.2".into())]
+        );
+        assert_eq!(
+            r.config.outputs,
+            Some(vec!["body.z".into(), "body.az".into(), "mode".into()])
+        );
+    }
+
+    #[test]
+    fn errors() {
+        for bad in [
+            &["a"][..],
+            &["a", "b", "c"],
+            &["a", "b", "--stop-time"],
+            &["a", "b", "--stop-time", "x"],
+            &["a", "b", "--step", "-1"],
+            &["a", "b", "--frobnicate"],
+            &["a", "b", "--start-values", "mode"],
+            &["a", "b", "--start-values", "=3"],
+            &["a", "b", "--csv", "-", "--json", "-"],
+            &["a", "b", "--step", "1", "--step", "2"],
+            &["bench", "--csv", "x"],
+            &["bench", "x.fmu"],
+        ] {
+            assert!(matches!(p(bad), Err(Error::Usage(_))), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn bench_defaults() {
+        let Ok(Command::Bench(b)) = p(&["bench", "--steps", "100"]) else {
+            panic!("parse failed")
+        };
+        assert_eq!(b.steps, 100);
+        assert_eq!(b.repeat, 5);
+        assert_eq!(b.fmus[0], PathBuf::from("dist/HeavyVehicle7Dof.fmu"));
+    }
+}

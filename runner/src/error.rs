@@ -1,0 +1,99 @@
+//! Every way a run can fail, each rendered as one line for the command line.
+
+use std::path::PathBuf;
+
+/// Errors of the runner. The `Display` text is meant for the user: it names the
+/// file, FMU, variable or FMI call concerned.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A bad command line (unknown option, missing value, malformed number).
+    #[error("{0}")]
+    Usage(String),
+
+    #[error("FMU not found: {}", .0.display())]
+    FmuNotFound(PathBuf),
+
+    #[error("cannot load FMU {}: {source}", path.display())]
+    Load {
+        path: PathBuf,
+        #[source]
+        source: fmi::Error,
+    },
+
+    #[error("{}: FMI version {version} is not supported (only FMI 2.0)", path.display())]
+    UnsupportedVersion { path: PathBuf, version: String },
+
+    #[error("{}: not a Co-Simulation FMU (no <CoSimulation> element)", path.display())]
+    NotCoSimulation { path: PathBuf },
+
+    /// The time grid is not usable (non-positive, not finite, or the stop time is
+    /// not a whole number of steps).
+    #[error("{0}")]
+    Experiment(String),
+
+    #[error("unknown variable '{name}' (not in {fmus})")]
+    UnknownVariable { name: String, fmus: String },
+
+    #[error("'{name}' is ambiguous: both FMUs have it; write plant:{name} or controller:{name}")]
+    AmbiguousVariable { name: String },
+
+    #[error("'{name}' cannot be set in {fmu}: causality {causality}, variability {variability}")]
+    NotSettable {
+        name: String,
+        fmu: String,
+        causality: String,
+        variability: String,
+    },
+
+    #[error("invalid value '{value}' for {ty} variable '{name}'")]
+    BadValue {
+        name: String,
+        ty: &'static str,
+        value: String,
+    },
+
+    #[error("'{name}' is a String variable; only Real, Integer, Enumeration and Boolean can be {what}")]
+    StringVariable { name: String, what: &'static str },
+
+    #[error("cannot connect '{name}': the output of {from} is {from_ty}, the input of {to} is {to_ty}")]
+    TypeMismatch {
+        name: String,
+        from: String,
+        from_ty: &'static str,
+        to: String,
+        to_ty: &'static str,
+    },
+
+    #[error("cannot instantiate {fmu}: {detail}")]
+    Instantiate { fmu: String, detail: String },
+
+    /// An FMI call returned Discard, Error, Fatal or an unusable Pending.
+    #[error("{fmu}: {call} returned {status}{}: {detail}", at(*time))]
+    Fmi {
+        fmu: String,
+        call: &'static str,
+        status: String,
+        time: Option<f64>,
+        detail: String,
+    },
+
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+fn at(time: Option<f64>) -> String {
+    time.map(|t| format!(" at t = {t} s")).unwrap_or_default()
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// The message as exactly one line: FMU log text may carry newlines.
+    pub fn one_line(&self) -> String {
+        self.to_string().split_whitespace().collect::<Vec<_>>().join(" ")
+    }
+}

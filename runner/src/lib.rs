@@ -1,0 +1,33 @@
+//! A native batch master for two FMI 2.0 Co-Simulation FMUs.
+//!
+//! [`Fmu::load`] imports an FMU with the `fmi` crate (rust-fmi), [`sim::run`]
+//! couples two of them by equal names and steps them with the fixed algorithm
+//! described in [`sim`], and [`output`] writes the time series (CSV) and the
+//! metrics (JSON). The `cosim-run` binary is a thin command line over this.
+//!
+//! The metrics JSON has these keys: `plant`, `controller` (paths),
+//! `plant_model`, `controller_model`, `stop_time`, `step`, `steps`,
+//! `connections` (`[{name, from, to}]`), `rms` (`{"body.az": .., "body.pitchAcc": ..,
+//! "body.rollAcc": ..}`), `max_abs_deflection` (`{"suspension[i].deflection": ..}`)
+//! and `max_abs_deflection_all`, `peak_abs_actuator_force`
+//! (`{"actuator[i].force": ..}`) and `peak_abs_actuator_force_all`,
+//! `mean_heave_error_last_5s` (mean of body.z minus heave.reference, or minus 0
+//! without it, over the samples of the last 5 s), `heave_error_window`,
+//! `heave_reference`, `wall_time` and `real_time_factor`. A metric whose
+//! signals neither FMU outputs is `null` or `{}`.
+
+#![forbid(unsafe_code)]
+
+pub mod bench;
+pub mod cli;
+pub mod error;
+pub mod fmu;
+pub mod logcap;
+pub mod metrics;
+pub mod output;
+pub mod sim;
+
+pub use error::{Error, Result};
+pub use fmu::{Fmu, VarType};
+pub use metrics::Metrics;
+pub use sim::{run, Connection, RunConfig, RunResult};
