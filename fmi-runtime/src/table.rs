@@ -5,7 +5,6 @@
 
 use crate::FmuModel;
 use model_description::{Causality, Initial, ScalarVariable, Variability, VariableType};
-use std::collections::HashMap;
 
 pub type Getter<M, T> = Box<dyn Fn(&M) -> T + Send + Sync>;
 pub type Setter<M, T> = Box<dyn Fn(&mut M, T) + Send + Sync>;
@@ -26,12 +25,16 @@ pub enum Access<M> {
 }
 
 impl<M> Access<M> {
-    pub fn type_name(&self) -> &'static str {
+    pub fn kind(&self) -> ValueKind {
         match self {
-            Access::Real { .. } => "Real",
-            Access::Integer { .. } => "Integer",
-            Access::Boolean { .. } => "Boolean",
+            Access::Real { .. } => ValueKind::Real,
+            Access::Integer { .. } => ValueKind::Integer,
+            Access::Boolean { .. } => ValueKind::Boolean,
         }
+    }
+
+    pub fn type_name(&self) -> &'static str {
+        self.kind().name()
     }
 
     fn has_setter(&self) -> bool {
@@ -359,12 +362,74 @@ impl<M> Variable<M> {
     }
 }
 
+/// Value reference -> position in the table, for one value type. Every get and set goes
+/// through it, so references up to a few times the table size are indexed directly and
+/// only sparse ones are searched.
+struct ReferenceIndex {
+    dense: Vec<u32>,
+    sparse: Vec<(u32, u32)>,
+    entries: usize,
+}
+
+impl ReferenceIndex {
+    const ABSENT: u32 = u32::MAX;
+
+    fn new(mut pairs: Vec<(u32, u32)>) -> Self {
+        pairs.sort_unstable();
+        let entries = pairs.len();
+        pairs.dedup_by_key(|p| p.0);
+        let max = pairs.last().map_or(0, |p| p.0 as usize);
+        if max < 16 * pairs.len() + 4096 {
+            let mut dense = vec![Self::ABSENT; max + 1];
+            for (vr, i) in &pairs {
+                dense[*vr as usize] = *i;
+            }
+            ReferenceIndex {
+                dense,
+                sparse: Vec::new(),
+                entries,
+            }
+        } else {
+            ReferenceIndex {
+                dense: Vec::new(),
+                sparse: pairs,
+                entries,
+            }
+        }
+    }
+
+    fn get(&self, vr: u32) -> Option<usize> {
+        if !self.dense.is_empty() {
+            return self
+                .dense
+                .get(vr as usize)
+                .filter(|&&i| i != Self::ABSENT)
+                .map(|&i| i as usize);
+        }
+        self.sparse
+            .binary_search_by_key(&vr, |p| p.0)
+            .ok()
+            .map(|k| self.sparse[k].1 as usize)
+    }
+
+    /// References that appear more than once.
+    fn duplicates(&self) -> usize {
+        self.entries
+            - self
+                .dense
+                .iter()
+                .filter(|&&i| i != Self::ABSENT)
+                .count()
+                .max(self.sparse.len())
+    }
+}
+
 /// The variable table of one FMU with lookups by value reference per type.
 pub struct Table<M> {
     pub variables: Vec<Variable<M>>,
-    real: HashMap<u32, usize>,
-    integer: HashMap<u32, usize>,
-    boolean: HashMap<u32, usize>,
+    real: ReferenceIndex,
+    integer: ReferenceIndex,
+    boolean: ReferenceIndex,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -389,30 +454,30 @@ impl<M: FmuModel> Table<M> {
         let mut list = Variables::default();
         M::variables(&mut list);
         let variables = list.into_vec();
-        let mut table = Table {
-            real: HashMap::new(),
-            integer: HashMap::new(),
-            boolean: HashMap::new(),
-            variables,
+        let of_kind = |kind: ValueKind| {
+            let pairs = variables
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.access.kind() == kind)
+                .map(|(i, v)| (v.value_reference, i as u32))
+                .collect();
+            ReferenceIndex::new(pairs)
         };
-        for (i, v) in table.variables.iter().enumerate() {
-            let map = match v.access {
-                Access::Real { .. } => &mut table.real,
-                Access::Integer { .. } => &mut table.integer,
-                Access::Boolean { .. } => &mut table.boolean,
-            };
-            map.insert(v.value_reference, i);
+        Table {
+            real: of_kind(ValueKind::Real),
+            integer: of_kind(ValueKind::Integer),
+            boolean: of_kind(ValueKind::Boolean),
+            variables,
         }
-        table
     }
 
     pub fn lookup(&self, kind: ValueKind, vr: u32) -> Option<&Variable<M>> {
-        let map = match kind {
+        let index = match kind {
             ValueKind::Real => &self.real,
             ValueKind::Integer => &self.integer,
             ValueKind::Boolean => &self.boolean,
         };
-        map.get(&vr).map(|&i| &self.variables[i])
+        index.get(vr).map(|i| &self.variables[i])
     }
 
     /// Problems that would make the table inconsistent: duplicate names or value
@@ -432,8 +497,7 @@ impl<M: FmuModel> Table<M> {
                 ));
             }
         }
-        let counted = self.real.len() + self.integer.len() + self.boolean.len();
-        if counted != self.variables.len() {
+        if self.real.duplicates() + self.integer.duplicates() + self.boolean.duplicates() > 0 {
             problems.push("a value reference is used twice for the same type".to_string());
         }
         problems
@@ -443,5 +507,35 @@ impl<M: FmuModel> Table<M> {
 impl<M: FmuModel> Default for Table<M> {
     fn default() -> Self {
         Self::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ReferenceIndex;
+
+    #[test]
+    fn dense_and_sparse_indices_agree_and_count_duplicates() {
+        let pairs = vec![(5, 0), (1, 1), (4000, 2), (7, 3)];
+        let dense = ReferenceIndex::new(pairs.clone());
+        assert!(!dense.dense.is_empty());
+        let sparse = ReferenceIndex::new(vec![(5, 0), (1, 1), (4_000_000_000, 2), (7, 3)]);
+        assert!(sparse.dense.is_empty());
+        for (vr, i) in [(5, 0), (1, 1), (7, 3)] {
+            assert_eq!(dense.get(vr), Some(i));
+            assert_eq!(sparse.get(vr), Some(i));
+        }
+        assert_eq!(dense.get(4000), Some(2));
+        assert_eq!(sparse.get(4_000_000_000), Some(2));
+        for missing in [0, 2, 6, 3999, 4001, u32::MAX] {
+            assert_eq!(dense.get(missing), None);
+            assert_eq!(sparse.get(missing), None);
+        }
+        assert_eq!(dense.duplicates(), 0);
+        assert_eq!(ReferenceIndex::new(vec![(3, 0), (3, 1)]).duplicates(), 1);
+        assert_eq!(
+            ReferenceIndex::new(vec![(3, 0), (3_000_000_000, 1), (3_000_000_000, 2)]).duplicates(),
+            1
+        );
     }
 }
