@@ -1,0 +1,50 @@
+//! Test harness for the packaged FMUs' C ABI: finds and unpacks `dist/*.fmu` (building
+//! it first if needed), dlopens the shared library with libloading, binds the 34 FMI 2.0
+//! Co-Simulation functions with the header-exact types of fmi-sys, and drives instances
+//! as a master would, with a logger that records every message.
+//!
+//! The tests live in `tests/`: `misuse.rs` (every misuse a master can commit),
+//! `fuzz.rs` (random call sequences) and `memory_threads.rs` (determinism across threads,
+//! serialization, FMU states and reset). `examples/fmu_cycles.rs` is the workload of
+//! `tests/valgrind.sh`.
+
+pub mod fmu;
+pub mod functions;
+pub mod locate;
+pub mod logger;
+pub mod md;
+pub mod status;
+
+pub use fmi_sys;
+pub use fmu::{both, controller, file_uri, plant, Fmu, Instance, InstantiateOptions, State, STEP};
+pub use functions::{Allowed, Function, Outcome};
+pub use logger::{stray_records, Callbacks, LogRecord, LogSink, DECLARED_CATEGORIES};
+pub use md::{Kind, ModelDescription, Variable};
+pub use status::Status;
+
+use std::sync::mpsc;
+use std::time::Duration;
+
+/// Runs `work` on its own thread and returns its result, or panics if it has not finished
+/// within `limit` (a hung FMU call cannot be interrupted; the thread is left behind and
+/// the test fails instead of hanging).
+pub fn within<T: Send + 'static>(limit: Duration, what: &str, work: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = mpsc::channel();
+    let handle = std::thread::Builder::new()
+        .name(format!("guarded: {what}"))
+        .spawn(move || {
+            let _ = tx.send(work());
+        })
+        .expect("spawn the guarded thread");
+    match rx.recv_timeout(limit) {
+        Ok(value) => {
+            let _ = handle.join();
+            value
+        }
+        Err(mpsc::RecvTimeoutError::Timeout) => panic!("{what}: no return within {limit:?} (hang)"),
+        Err(mpsc::RecvTimeoutError::Disconnected) => match handle.join() {
+            Err(payload) => std::panic::resume_unwind(payload),
+            Ok(()) => panic!("{what}: the guarded thread ended without a result"),
+        },
+    }
+}

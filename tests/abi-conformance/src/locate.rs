@@ -1,0 +1,226 @@
+//! Finding the FMUs users get: `dist/<modelIdentifier>.fmu`, rebuilt with
+//! `cargo run --release -p packaging` when missing or older than the sources, and
+//! unpacked into a content-addressed directory whose path has spaces and braces in it
+//! (so every test also exercises such paths).
+
+use sha2::{Digest, Sha256};
+use std::ffi::OsStr;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+use std::time::SystemTime;
+
+pub const PLANT: &str = "HeavyVehicle7Dof";
+pub const CONTROLLER: &str = "CfabcController";
+
+/// Points at a directory holding `<modelIdentifier>.fmu` files to test instead of `dist/`
+/// (nothing is built then).
+pub const FMU_DIR_VARIABLE: &str = "ABI_CONFORMANCE_FMU_DIR";
+/// Set to `1` to test `dist/` as it is, without rebuilding a stale FMU.
+pub const NO_BUILD_VARIABLE: &str = "ABI_CONFORMANCE_NO_BUILD";
+
+/// Everything whose change changes the shipped binaries or their model descriptions.
+const SOURCE_DIRS: &[&str] = &[
+    "fmi-runtime",
+    "fmu-plant",
+    "fmu-controller",
+    "vehicle-model",
+    "cfabc-control",
+    "modelDescription",
+    "packaging",
+];
+
+pub fn workspace_root() -> PathBuf {
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
+    manifest
+        .ancestors()
+        .nth(2)
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| manifest.to_path_buf())
+}
+
+fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .map(|p| if p.is_absolute() { p } else { workspace_root().join(p) })
+        .unwrap_or_else(|| workspace_root().join("target"))
+}
+
+fn modified(path: &Path) -> Option<SystemTime> {
+    fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+fn newest_in(dir: &Path, newest: &mut Option<SystemTime>) {
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.is_dir() {
+            newest_in(&path, newest);
+        } else if let Some(t) = modified(&path) {
+            *newest = (*newest).max(Some(t));
+        }
+    }
+}
+
+fn newest_source(root: &Path) -> Option<SystemTime> {
+    let mut newest = None;
+    for dir in SOURCE_DIRS {
+        newest_in(&root.join(dir).join("src"), &mut newest);
+        if let Some(t) = modified(&root.join(dir).join("Cargo.toml")) {
+            newest = newest.max(Some(t));
+        }
+    }
+    for file in ["Cargo.toml", "Cargo.lock"] {
+        if let Some(t) = modified(&root.join(file)) {
+            newest = newest.max(Some(t));
+        }
+    }
+    newest
+}
+
+fn is_stale(fmu: &Path, newest_source: Option<SystemTime>) -> bool {
+    match (modified(fmu), newest_source) {
+        (None, _) => true,
+        (Some(built), Some(source)) => built < source,
+        (Some(_), None) => false,
+    }
+}
+
+fn run_packaging(root: &Path) -> Result<(), String> {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    eprintln!(
+        "abi-conformance: dist/*.fmu is missing or older than the sources; running `cargo run --release -p packaging`"
+    );
+    let output = Command::new(&cargo)
+        .args(["run", "--release", "-p", "packaging"])
+        .current_dir(root)
+        .output()
+        .map_err(|e| format!("cannot start {cargo:?}: {e}"))?;
+    if output.status.success() {
+        return Ok(());
+    }
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let tail: Vec<&str> = stderr.lines().rev().take(30).collect();
+    Err(format!(
+        "`cargo run --release -p packaging` failed with {}:\n{}",
+        output.status,
+        tail.into_iter().rev().collect::<Vec<_>>().join("\n")
+    ))
+}
+
+/// The packaged `.fmu` of `model_identifier`, built first if needed.
+pub fn packaged_fmu(model_identifier: &str) -> Result<PathBuf, String> {
+    if let Some(dir) = std::env::var_os(FMU_DIR_VARIABLE) {
+        let path = PathBuf::from(dir).join(format!("{model_identifier}.fmu"));
+        return if path.is_file() {
+            Ok(path)
+        } else {
+            Err(format!(
+                "{FMU_DIR_VARIABLE} is set but {} does not exist",
+                path.display()
+            ))
+        };
+    }
+    let root = workspace_root();
+    let dist = root.join("dist");
+    static BUILD: OnceLock<Result<(), String>> = OnceLock::new();
+    let built = BUILD.get_or_init(|| {
+        let newest = newest_source(&root);
+        let stale = [PLANT, CONTROLLER]
+            .iter()
+            .any(|id| is_stale(&dist.join(format!("{id}.fmu")), newest));
+        if !stale {
+            return Ok(());
+        }
+        if std::env::var_os(NO_BUILD_VARIABLE).is_some_and(|v| v == OsStr::new("1")) {
+            eprintln!("abi-conformance: dist/*.fmu is stale, testing it anyway ({NO_BUILD_VARIABLE}=1)");
+            return Ok(());
+        }
+        run_packaging(&root)
+    });
+    built.clone()?;
+    let path = dist.join(format!("{model_identifier}.fmu"));
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(format!("{} does not exist after packaging", path.display()))
+    }
+}
+
+/// Removes unpacked copies of earlier builds of `model_identifier` older than an hour (a
+/// test process still running on one keeps its mapped library; it never reads the files).
+fn prune_old_unpacks(base: &Path, model_identifier: &str, keep: &Path) {
+    let Ok(entries) = fs::read_dir(base) else { return };
+    let prefix = format!("{model_identifier} {{");
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let old = modified(&path)
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age.as_secs() > 3600);
+        if path != keep && name.starts_with(&prefix) && name.ends_with("} unpacked") && old {
+            let _ = fs::remove_dir_all(&path);
+        }
+    }
+}
+
+/// Unpacks `fmu` once per content into `target/abi-conformance/` and returns the directory.
+pub fn unpack(fmu: &Path, model_identifier: &str) -> Result<PathBuf, String> {
+    let bytes = fs::read(fmu).map_err(|e| format!("read {}: {e}", fmu.display()))?;
+    let digest = Sha256::digest(&bytes);
+    let hash: String = digest.iter().take(8).map(|b| format!("{b:02x}")).collect();
+    let base = target_dir().join("abi-conformance");
+    let dir = base.join(format!("{model_identifier} {{{hash}}} unpacked"));
+    if dir.join(".complete").is_file() {
+        return Ok(dir);
+    }
+    fs::create_dir_all(&base).map_err(|e| format!("create {}: {e}", base.display()))?;
+    if dir.exists() {
+        // A leftover of an interrupted run: no marker, so not trusted.
+        let _ = fs::remove_dir_all(&dir);
+    }
+    let partial = base.join(format!("{model_identifier}.partial-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&partial);
+    let mut archive =
+        zip::ZipArchive::new(std::io::Cursor::new(bytes)).map_err(|e| format!("{}: {e}", fmu.display()))?;
+    for i in 0..archive.len() {
+        let mut entry = archive
+            .by_index(i)
+            .map_err(|e| format!("{}: entry {i}: {e}", fmu.display()))?;
+        let Some(relative) = entry.enclosed_name() else {
+            return Err(format!(
+                "{}: entry `{}` escapes the archive",
+                fmu.display(),
+                entry.name()
+            ));
+        };
+        let target = partial.join(relative);
+        if entry.is_dir() {
+            fs::create_dir_all(&target).map_err(|e| format!("create {}: {e}", target.display()))?;
+            continue;
+        }
+        if let Some(parent) = target.parent() {
+            fs::create_dir_all(parent).map_err(|e| format!("create {}: {e}", parent.display()))?;
+        }
+        let mut out = fs::File::create(&target).map_err(|e| format!("create {}: {e}", target.display()))?;
+        std::io::copy(&mut entry, &mut out).map_err(|e| format!("write {}: {e}", target.display()))?;
+    }
+    // Our FMUs ship no resources; masters still pass `<fmu>/resources` as the location.
+    fs::create_dir_all(partial.join("resources")).map_err(|e| format!("create resources: {e}"))?;
+    fs::write(partial.join(".complete"), b"").map_err(|e| format!("write marker: {e}"))?;
+    match fs::rename(&partial, &dir) {
+        Ok(()) => {
+            prune_old_unpacks(&base, model_identifier, &dir);
+            Ok(dir)
+        }
+        // Another test process unpacked the same content first.
+        Err(_) if dir.join(".complete").is_file() => {
+            let _ = fs::remove_dir_all(&partial);
+            Ok(dir)
+        }
+        Err(e) => Err(format!("rename {} to {}: {e}", partial.display(), dir.display())),
+    }
+}
