@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from . import names as N
+from . import sweep
 from .master import StudyError
 
 PROG = "cfabc_study"
@@ -129,6 +130,9 @@ def build_parser() -> OneLineParser:
     rp.add_argument("--csv", type=Path, default=None, help="write the recorded time series here")
 
     sub.add_parser("strategies", help="list the strategies")
+
+    sp = sub.add_parser("sweep", help="a grid or Monte Carlo sweep through the native runner, as tasks on dask.distributed")
+    sweep.add_arguments(sp)
     return p
 
 
@@ -224,6 +228,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if args.command == "sweep":
+            args.command_line = f"python -m cfabc_study {' '.join(shlex.quote(a) for a in (argv or sys.argv[1:]))}"
+            return sweep.execute(args)
         return {"paper": cmd_paper, "run": cmd_run, "strategies": cmd_strategies}[args.command](args)
     except StudyError as exc:
         print(f"{PROG}: error: {' '.join(str(exc).split())}", file=sys.stderr)
