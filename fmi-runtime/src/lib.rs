@@ -11,6 +11,8 @@ pub mod abi;
 mod error;
 mod instance;
 mod logging;
+#[cfg(feature = "readback")]
+pub mod readback;
 mod resource;
 mod state;
 mod table;

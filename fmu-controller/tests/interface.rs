@@ -1,0 +1,74 @@
+//! The controller's model description: read back by an independent parser, and carrying
+//! the fixed interface of interface.md.
+
+use fmi_runtime::model_description::{Causality, VariableType};
+use fmu_controller::ControllerFmu;
+
+#[test]
+fn the_xml_reads_back_with_fmi_schema_as_the_table_wrote_it() {
+    let problems = fmi_runtime::readback::check::<ControllerFmu>();
+    assert!(problems.is_empty(), "{problems:#?}");
+}
+
+fn find(name: &str) -> (Option<&'static str>, Causality, &'static str) {
+    let md = fmi_runtime::describe::<ControllerFmu>();
+    let v = md
+        .variables
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("{name} is missing"));
+    let unit = match &v.value_type {
+        VariableType::Real { unit, .. } => *unit,
+        _ => None,
+    };
+    (unit, v.causality, v.value_type.type_name())
+}
+
+#[test]
+fn carries_the_fixed_interface() {
+    for i in 1..=4 {
+        assert_eq!(
+            find(&format!("actuator[{i}].force")),
+            (Some("N"), Causality::Output, "Real")
+        );
+        assert_eq!(
+            find(&format!("suspension[{i}].deflection")),
+            (Some("m"), Causality::Input, "Real")
+        );
+    }
+    for (name, unit) in [
+        ("body.z", "m"),
+        ("body.vz", "m/s"),
+        ("body.pitch", "rad"),
+        ("body.pitchRate", "rad/s"),
+        ("body.roll", "rad"),
+        ("body.rollRate", "rad/s"),
+        ("reference.z", "m"),
+        ("reference.vz", "m/s"),
+        ("reference.az", "m/s2"),
+        ("reference.pitch", "rad"),
+        ("reference.rollAcc", "rad/s2"),
+    ] {
+        assert_eq!(find(name), (Some(unit), Causality::Input, "Real"), "{name}");
+    }
+    // Mode-like parameters are Integer (some masters ignore Enumeration variables).
+    for name in ["mode", "reference.mode"] {
+        assert_eq!(find(name), (None, Causality::Parameter, "Integer"), "{name}");
+    }
+    assert_eq!(find("cancelNominal"), (None, Causality::Parameter, "Boolean"));
+    assert_eq!(find("reference.cutoff"), (Some("Hz"), Causality::Parameter, "Real"));
+}
+
+#[test]
+fn outputs_are_sampled_data_so_no_master_sees_an_algebraic_loop() {
+    let md = fmi_runtime::describe::<ControllerFmu>();
+    let outputs: Vec<_> = md
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::Output)
+        .collect();
+    assert!(outputs.len() > 30);
+    for v in outputs {
+        assert!(v.dependencies.is_empty(), "{}", v.name);
+    }
+}
