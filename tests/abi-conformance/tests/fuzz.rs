@@ -25,7 +25,7 @@ use abi_conformance::fmi_sys::fmi2 as h;
 use abi_conformance::*;
 use proptest::prelude::*;
 use proptest::sample::select;
-use proptest::test_runner::Config;
+use proptest::test_runner::{Config, RngSeed};
 use std::collections::BTreeMap;
 use std::ffi::CString;
 use std::ptr;
@@ -1141,8 +1141,22 @@ fn run_sequence_unguarded(sequence: &Sequence) -> Result<(), TestCaseError> {
     runner.finish()
 }
 
+/// `FUZZ_SEED=<u64>` or `FUZZ_SEED=random`; without it the run is reproducible (a fixed
+/// seed), so that CI fails only when the FMUs change.
+fn seed() -> RngSeed {
+    match std::env::var("FUZZ_SEED").ok().as_deref() {
+        Some("random") => RngSeed::Random,
+        Some(n) => RngSeed::Fixed(
+            n.parse()
+                .unwrap_or_else(|_| panic!("FUZZ_SEED={n} is neither a u64 nor `random`")),
+        ),
+        None => RngSeed::Fixed(20_261_214),
+    }
+}
+
 fn config() -> Config {
     Config {
+        rng_seed: seed(),
         cases: env_number("FUZZ_CASES", 300),
         // The watchdog aborts first and says why; this is the backstop.
         timeout: env_number("FUZZ_TIMEOUT_MS", 10_000) + 10_000,
@@ -1172,6 +1186,7 @@ fn fuzz_coverage_report() {
     *COVERAGE.lock().expect("coverage lock") = Some(BTreeMap::new());
     let mut runner = proptest::test_runner::TestRunner::new(Config {
         cases: env_number("FUZZ_CASES", 300),
+        rng_seed: seed(),
         failure_persistence: None,
         ..Config::default()
     });

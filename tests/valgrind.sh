@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# Leak check of both packaged FMUs (issue 5, item 6): runs 1,000 instantiate /
+# initialize / step / free cycles of each FMU through its C ABI under valgrind and
+# fails unless valgrind reports 0 bytes definitely and 0 bytes indirectly lost (and no
+# memory error).
+#
+#   tests/valgrind.sh [cycles] [steps per cycle]     (defaults 1000 and 10)
+#
+# Builds dist/*.fmu (cargo run --release -p packaging) and the workload
+# (tests/abi-conformance/examples/fmu_cycles.rs) first. Needs valgrind.
+set -euo pipefail
+
+cycles="${1:-1000}"
+steps="${2:-10}"
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+
+command -v valgrind >/dev/null || { echo "valgrind is not installed" >&2; exit 2; }
+
+cargo run --quiet --release -p packaging
+cargo build --quiet --release -p abi-conformance --example fmu_cycles
+target_dir="${CARGO_TARGET_DIR:-$root/target}"
+binary="$target_dir/release/examples/fmu_cycles"
+
+log="$(mktemp -t valgrind-fmu-XXXXXX.log)"
+trap 'rm -f "$log"' EXIT
+
+echo "valgrind: $cycles cycles of $steps steps per FMU ($binary)"
+status=0
+# The FMU libraries are unpacked once and stay loaded (never dlclose'd): their memory is
+# "still reachable", which is not a leak and is not checked.
+ABI_CONFORMANCE_NO_BUILD=1 valgrind \
+    --leak-check=full \
+    --show-leak-kinds=definite,indirect \
+    --errors-for-leak-kinds=definite,indirect \
+    --error-exitcode=1 \
+    --log-file="$log" \
+    "$binary" "$cycles" "$steps" || status=$?
+
+sed -n '/HEAP SUMMARY/,$p' "$log"
+
+definite="$(sed -n 's/.*definitely lost: \([0-9,]*\) bytes.*/\1/p' "$log" | tr -d ,)"
+indirect="$(sed -n 's/.*indirectly lost: \([0-9,]*\) bytes.*/\1/p' "$log" | tr -d ,)"
+# No LEAK SUMMARY at all means nothing was allocated at exit: nothing lost.
+grep -q "All heap blocks were freed" "$log" && { definite=0; indirect=0; }
+if [[ -z "$definite" || -z "$indirect" ]]; then
+    echo "FAIL: no LEAK SUMMARY in the valgrind log" >&2
+    cat "$log" >&2
+    exit 1
+fi
+if [[ "$status" -ne 0 || "$definite" -ne 0 || "$indirect" -ne 0 ]]; then
+    echo "FAIL: exit status $status, definitely lost $definite bytes, indirectly lost $indirect bytes" >&2
+    exit 1
+fi
+echo "OK: definitely lost 0 bytes, indirectly lost 0 bytes, no memory errors"
