@@ -82,6 +82,14 @@ mod allowed {
     pub const GET_OUTPUT_DERIVATIVES: &[S] =
         &[S::StepComplete, S::StepFailed, S::StepCanceled, S::Terminated, S::Error];
     pub const DO_STEP: &[S] = &[S::StepComplete];
+    /// The states a saved FMU state can carry: those this runtime ever enters.
+    pub const RESTORABLE: &[S] = &[
+        S::Instantiated,
+        S::InitializationMode,
+        S::StepComplete,
+        S::Terminated,
+        S::Error,
+    ];
     pub const CANCEL_STEP: &[S] = &[];
     pub const STATUS: &[S] = &[S::StepComplete, S::StepFailed, S::StepCanceled, S::Terminated];
 }
@@ -513,8 +521,32 @@ impl<M: FmuModel> Instance<M> {
     pub fn deserialize_fmu_state(&mut self, bytes: &[u8], existing: usize) -> Result<usize, FmiError> {
         const F: &str = "fmi2DeSerializeFMUstate";
         self.require(F, allowed::FMU_STATE)?;
-        let state = SavedState::<M>::from_bytes(bytes, &self.guid)
+        let mut state = SavedState::<M>::from_bytes(bytes, &self.guid)
             .map_err(|message| FmiError::State { function: F, message })?;
+        // Only states this runtime can be in, with finite clocks: anything else is a
+        // corrupt buffer, and restoring it could leave an instance nothing can recover.
+        if !allowed::RESTORABLE.contains(&state.machine_state) {
+            return Err(FmiError::State {
+                function: F,
+                message: format!(
+                    "the state carries machine state {:?}, which no saved state can have",
+                    state.machine_state
+                ),
+            });
+        }
+        let clocks = [
+            state.time,
+            state.start_time,
+            state.last_successful_time,
+            state.stop_time.unwrap_or(0.0),
+        ];
+        if clocks.iter().any(|t| !t.is_finite()) {
+            return Err(FmiError::State {
+                function: F,
+                message: format!("the state carries a non-finite time ({clocks:?})"),
+            });
+        }
+        state.model.restored().map_err(|e| model_error(F, state.time, e))?;
         if existing != 0 {
             if let Some(slot) = self.saved.get_mut(&existing) {
                 **slot = state;

@@ -59,6 +59,13 @@ pub trait FmuModel: Clone + Serialize + DeserializeOwned + Send + 'static {
     /// Advances from `time` by exactly `h` (> 0) with the inputs held. On error the model
     /// must be unchanged (transactional), so that nothing is lost.
     fn do_step(&mut self, time: f64, h: f64) -> Result<(), Self::Error>;
+
+    /// Called on a model decoded from a serialized FMU state before it is accepted: the
+    /// bytes are well framed but may be corrupt, so check them and rebuild whatever is
+    /// derived from parameters instead of trusting it. An error refuses the state.
+    fn restored(&mut self) -> Result<(), Self::Error> {
+        Ok(())
+    }
 }
 
 /// The model description of `M`, built from its variable table and its start values.

@@ -458,6 +458,19 @@ impl FmuModel for ControllerFmu {
         Ok(())
     }
 
+    fn restored(&mut self) -> Result<(), ControlError> {
+        self.params.validate()?;
+        let m = &self.measurements;
+        let held = [m.z, m.vz, m.pitch, m.pitch_rate, m.roll, m.roll_rate];
+        let all = held.iter().chain(&m.deflection).chain(m.reference.iter().flatten());
+        if all.into_iter().any(|x| !x.is_finite()) {
+            return Err(ControlError::CorruptState {
+                reason: "a held measurement is not finite",
+            });
+        }
+        Ok(())
+    }
+
     fn do_step(&mut self, time: f64, h: f64) -> Result<(), ControlError> {
         self.controller.step(time, h, &self.measurements)
     }

@@ -495,6 +495,32 @@ impl FmuModel for PlantFmu {
         Ok(())
     }
 
+    fn restored(&mut self) -> Result<(), PlantError> {
+        let plant = self.plant.restored()?;
+        self.params.validate()?;
+        for (i, force) in self.forces.iter().enumerate() {
+            if !force.is_finite() {
+                return Err(PlantError::CorruptState {
+                    field: names::actuator_force(i),
+                    value: *force,
+                    reason: "is not finite",
+                });
+            }
+        }
+        for (i, road) in self.road_input.iter().enumerate() {
+            if !(road.z.is_finite() && road.vz.is_finite()) {
+                return Err(PlantError::CorruptState {
+                    field: names::road_input_z(i),
+                    value: road.z,
+                    reason: "is not finite",
+                });
+            }
+        }
+        self.outputs = plant.outputs();
+        self.plant = plant;
+        Ok(())
+    }
+
     fn do_step(&mut self, _time: f64, h: f64) -> Result<(), PlantError> {
         self.plant.step(h, &self.forces, &self.road_input)?;
         self.outputs = self.plant.outputs();

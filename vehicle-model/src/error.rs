@@ -17,6 +17,13 @@ pub enum PlantError {
     Diverged { state: String, value: f64, time: f64 },
     #[error("invalid communication step h = {h} s at t = {time} s: {reason}")]
     InvalidStep { h: f64, time: f64, reason: String },
+    /// A restored (deserialized) plant whose stored values contradict each other.
+    #[error("corrupt plant state: {field} = {value} {reason}")]
+    CorruptState {
+        field: String,
+        value: f64,
+        reason: &'static str,
+    },
 }
 
 impl PlantError {

@@ -307,6 +307,46 @@ impl Plant {
         }
     }
 
+    /// A plant read back from bytes (an FMU state), checked and with everything derived
+    /// from the parameters rebuilt instead of trusted; see [`RoadGenerator::restored`].
+    pub fn restored(&self) -> Result<Plant, PlantError> {
+        self.params.validate()?;
+        let corrupt = |field: String, value: f64| PlantError::CorruptState {
+            field,
+            value,
+            reason: "is not finite",
+        };
+        for (field, value) in [("time", self.time), ("start time", self.t0)] {
+            if !value.is_finite() {
+                return Err(corrupt(field.to_string(), value));
+            }
+        }
+        if let Some(k) = self.state.iter().position(|x| !x.is_finite()) {
+            return Err(corrupt(names::state(k), self.state[k]));
+        }
+        for i in 0..4 {
+            if !self.forces[i].is_finite() {
+                return Err(corrupt(names::actuator_force(i), self.forces[i]));
+            }
+            if !(self.road[i].z.is_finite() && self.road[i].vz.is_finite()) {
+                return Err(corrupt(format!("road[{}]", i + 1), self.road[i].z));
+            }
+        }
+        let generator =
+            self.generator
+                .restored(&self.params.road, self.params.vehicle.wheelbase(), self.t0, self.time)?;
+        Ok(Plant {
+            params: self.params.clone(),
+            cache: Cache::new(&self.params)?,
+            t0: self.t0,
+            time: self.time,
+            state: self.state,
+            forces: self.forces,
+            road: self.road,
+            generator,
+        })
+    }
+
     pub fn params(&self) -> &PlantParams {
         &self.params
     }

@@ -242,6 +242,47 @@ impl RoadGenerator {
         Ok(RoadGenerator { c, front, rear })
     }
 
+    /// The generator of a restored (deserialized) state, made trustworthy: the
+    /// coefficients are recomputed from the parameters rather than taken from the bytes,
+    /// and the stored track positions must match `time`, so that no corrupt state can
+    /// make a later step loop through billions of grid points.
+    pub fn restored(&self, road: &RoadParams, wheelbase: [f64; 2], t0: f64, time: f64) -> Result<Self, PlantError> {
+        let corrupt = |field: &str, value: f64, reason| PlantError::CorruptState {
+            field: field.to_string(),
+            value,
+            reason,
+        };
+        let fresh = RoadGenerator::new(road, wheelbase, t0)?;
+        let c = fresh.c;
+        if !time.is_finite() || time < c.t0 {
+            return Err(corrupt("time", time, "is not a finite time after the road's start"));
+        }
+        let x = (time - c.t0) * c.inv_ds;
+        let mut expected = [x, x - c.delay[RIGHT], x - c.delay[LEFT]];
+        for e in &mut expected {
+            *e = portable::floor(*e + SNAP).max(0.0);
+        }
+        for (track, expected) in [&self.front, &self.rear[0], &self.rear[1]].into_iter().zip(expected) {
+            if (track.index as f64 - expected).abs() > 2.0 && !c.flat {
+                return Err(corrupt(
+                    "road grid index",
+                    track.index as f64,
+                    "does not match the time",
+                ));
+            }
+            for value in track.lo.iter().chain(&track.hi) {
+                if !value.is_finite() {
+                    return Err(corrupt("road height", *value, "is not finite"));
+                }
+            }
+        }
+        Ok(RoadGenerator {
+            c,
+            front: self.front.clone(),
+            rear: self.rear.clone(),
+        })
+    }
+
     /// Time of grid point 0, s.
     pub fn start_time(&self) -> f64 {
         self.c.t0

@@ -1676,11 +1676,10 @@ fn check_corrupt_states(fmu: &'static Fmu) {
     worker.join().expect("the corrupt-state worker");
 }
 
-// BUG (fmu-plant / vehicle-model): a deserialized plant state keeps its derived road
-// generator coefficients (Coeffs.inv_ds, Coeffs.delay, t0) as stored; with one of them
-// corrupted, the next fmi2DoStep loops in Track::advance_to for up to 2^64 grid steps.
+// Once a bug: a deserialized plant kept its derived road-generator coefficients as
+// stored, and a corrupted one made the next fmi2DoStep loop for up to 2^64 grid steps.
+// Plant::restored now rebuilds them and checks the track positions against the time.
 #[test]
-#[ignore = "BUG: a corrupt plant FMU state makes fmi2DoStep hang (road generator coefficients not rebuilt on deserialize)"]
 fn a_corrupt_but_well_framed_plant_state_never_hangs_or_yields_nan() {
     check_corrupt_states(plant());
 }
@@ -1727,17 +1726,15 @@ fn check_corrupt_states_stay_resettable(fmu: &'static Fmu) {
     }
 }
 
-// BUG (fmi-runtime): SavedState::from_bytes accepts any MachineState, so a state saying
-// Fatal is restored by fmi2SetFMUstate; in Fatal every call, fmi2Reset included, is refused.
+// Once a bug: a state saying Fatal was restored by fmi2SetFMUstate, after which every
+// call, fmi2Reset included, was refused. The runtime now refuses such states.
 #[test]
-#[ignore = "BUG: fmi-runtime restores a serialized machine state of Fatal; the instance cannot be reset"]
 fn a_corrupt_plant_state_never_leaves_an_instance_that_reset_cannot_recover() {
     check_corrupt_states_stay_resettable(plant());
 }
 
-// BUG (fmi-runtime): as above.
+// As above, for the controller.
 #[test]
-#[ignore = "BUG: fmi-runtime restores a serialized machine state of Fatal; the instance cannot be reset"]
 fn a_corrupt_controller_state_never_leaves_an_instance_that_reset_cannot_recover() {
     check_corrupt_states_stay_resettable(controller());
 }
