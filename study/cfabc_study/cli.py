@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import shlex
 import sys
 from pathlib import Path
@@ -11,6 +10,7 @@ from pathlib import Path
 from . import names as N
 from . import sweep
 from .master import StudyError
+from .options import positive, positive_int
 
 PROG = "cfabc_study"
 
@@ -48,26 +48,6 @@ def _seeds(text: str) -> list[int]:
     return seeds
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: '{text}'") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"must be positive: '{text}'")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: '{text}'") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1: '{text}'")
-    return v
-
-
 def _scales(text: str) -> list[float]:
     try:
         vals = [float(s) for s in text.split(",") if s.strip()]
@@ -101,9 +81,9 @@ def build_parser() -> OneLineParser:
     def common(sp, duration_default):
         sp.add_argument("--dist", type=Path, default=root / "dist",
                         help="folder with HeavyVehicle7Dof.fmu and CfabcController.fmu (default: %(default)s)")
-        sp.add_argument("--duration", type=_positive, default=duration_default,
+        sp.add_argument("--duration", type=positive, default=duration_default,
                         help="simulated time per run in s (default: 20, or 4 with --quick)")
-        sp.add_argument("--step", type=_positive, default=1e-3, help="communication step in s (default: 0.001)")
+        sp.add_argument("--step", type=positive, default=1e-3, help="communication step in s (default: 0.001)")
 
     pp = sub.add_parser("paper", help="the paper's study: all strategies over seeds, table, figures, results.md")
     common(pp, None)
@@ -113,11 +93,11 @@ def build_parser() -> OneLineParser:
     pp.add_argument("--strategies", type=_strategy_names, default=list(STRATEGY_KEYS),
                     help=f"comma-separated subset of {','.join(STRATEGY_KEYS)} (default: all)")
     pp.add_argument("--out", type=Path, default=root / "results", help="results folder (default: %(default)s)")
-    pp.add_argument("--jobs", type=_positive_int, default=default_jobs(), help="parallel runs (default: %(default)s)")
+    pp.add_argument("--jobs", type=positive_int, default=default_jobs(), help="parallel runs (default: %(default)s)")
     pp.add_argument("--sweep", type=_scales, default=None,
                     help="CBC gain scales (x CFABC's k1, kb1) for the fair protocol (default: 1,1.5,2,3,4,6,8,12,16)")
     pp.add_argument("--no-sweep", action="store_true", help="skip the fair-protocol sweep")
-    pp.add_argument("--ride-tolerance", type=_positive, default=None, metavar="MM",
+    pp.add_argument("--ride-tolerance", type=positive, default=None, metavar="MM",
                     help="ride-height tolerance in mm (default: CFABC's worst seed, at least 1 mm)")
     pp.add_argument("--docs", type=Path, default=None,
                     help="also write results.md and figures/ here (default: <repo>/docs, not with --quick)")

@@ -46,6 +46,8 @@ import random
 import shlex
 import shutil
 import subprocess
+
+from .options import positive, positive_int
 import sys
 import tempfile
 import time
@@ -486,31 +488,11 @@ def _gain_set(text: str) -> Gains:
     return tuple(out)
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: '{text}'") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"must be positive: '{text}'")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: '{text}'") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1: '{text}'")
-    return v
-
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The sweep's options, for this module's parser or a subcommand of the package CLI."""
     root = repo_root()
     p.add_argument("--design", choices=("grid", "montecarlo"), default="grid", help="(default: %(default)s)")
-    p.add_argument("--samples", type=_positive_int, default=None,
+    p.add_argument("--samples", type=positive_int, default=None,
                    help="Monte Carlo operating points, each run with every mode and gain set (default: 32)")
     p.add_argument("--design-seed", type=int, default=0, help="seed of the Monte Carlo draw (default: 0)")
     # list options take commas, spaces or both: --modes 0,1,2 or --modes 0 1 2
@@ -530,10 +512,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="one gain set, e.g. heave.cbcK1=6,heave.cbcKb1=12; repeat for several (a design factor)")
     p.add_argument("--set", dest="fixed", type=_assignment, action="append", default=[], metavar="NAME=VALUE",
                    help="a parameter held fixed in every run (plant:NAME or controller:NAME if both have it)")
-    p.add_argument("--duration", type=_positive, default=20.0, help="simulated s per run (default: 20)")
-    p.add_argument("--step", type=_positive, default=1e-3, help="communication step in s (default: 0.001)")
+    p.add_argument("--duration", type=positive, default=20.0, help="simulated s per run (default: 20)")
+    p.add_argument("--step", type=positive, default=1e-3, help="communication step in s (default: 0.001)")
     p.add_argument("--out", type=Path, default=root / "results" / "sweep", help="output folder (default: %(default)s)")
-    p.add_argument("--workers", type=_positive_int, default=None,
+    p.add_argument("--workers", type=positive_int, default=None,
                    help=f"LocalCluster worker processes (default: one per core, here {default_workers()})")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="use an existing dask scheduler, e.g. tcp://host:8786, instead of a LocalCluster")
@@ -542,7 +524,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runner", type=Path, default=None,
                    help="the cosim-run binary (default: target/release/cosim-run, built if missing)")
     p.add_argument("--no-build", action="store_true", help="never build the runner; fail if it is missing")
-    p.add_argument("--timeout", type=_positive, default=600.0, help="per-run limit in s (default: 600)")
+    p.add_argument("--timeout", type=positive, default=600.0, help="per-run limit in s (default: 600)")
     p.add_argument("--plot-metric", choices=tuple(METRICS), default="rms_az",
                    help="metric of the heat map (default: %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
