@@ -46,8 +46,6 @@ import random
 import shlex
 import shutil
 import subprocess
-
-from .options import positive, positive_int
 import sys
 import tempfile
 import time
@@ -58,6 +56,8 @@ from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
+
+from .options import positive, positive_int
 
 PROG = "cfabc_study.sweep"
 
