@@ -260,13 +260,15 @@ impl<M, T: ValueType> Builder<M, T> {
         self
     }
 
-    pub fn unit(mut self, unit: &'static str) -> Self {
-        self.variable.unit = Some(unit);
+    /// The unit: a name, or `None` for a dimensionless variable (so that tables of
+    /// similar variables can pass either).
+    pub fn unit(mut self, unit: impl Into<Option<&'static str>>) -> Self {
+        self.variable.unit = unit.into();
         self
     }
 
-    pub fn display_unit(mut self, unit: &'static str) -> Self {
-        self.variable.display_unit = Some(unit);
+    pub fn display_unit(mut self, unit: impl Into<Option<&'static str>>) -> Self {
+        self.variable.display_unit = unit.into();
         self
     }
 

@@ -5,7 +5,7 @@
 use fmi_runtime::model_description::DefaultExperiment;
 use fmi_runtime::{integer, real, FmuModel, Variables};
 use serde::{Deserialize, Serialize};
-use vehicle_model::{names, Plant, PlantError, PlantOutputs, PlantParams, RoadPoint, RoadSource, StationParams};
+use vehicle_model::{names, Plant, PlantError, PlantOutputs, PlantParams, RoadPoint, RoadSource};
 
 /// The FMU's model object: the parameters the master sets, the running plant, the
 /// inputs held over the next step and the outputs of the last one.
@@ -24,15 +24,6 @@ const STATIONS: usize = 4;
 /// meaning and accessor.
 type Row<A> = (&'static str, u32, &'static str, Option<&'static str>, &'static str, A);
 type BodyOutput = fn(&PlantOutputs) -> f64;
-type RoadField = fn(&mut PlantParams) -> &mut f64;
-type OptionalUnitRow<A> = (
-    &'static str,
-    u32,
-    Option<&'static str>,
-    Option<&'static str>,
-    &'static str,
-    A,
-);
 const STATION_NAMES: [&str; STATIONS] = ["front right", "front left", "rear right", "rear left"];
 
 impl PlantFmu {
@@ -43,27 +34,6 @@ impl PlantFmu {
     pub fn plant(&self) -> &Plant {
         &self.plant
     }
-}
-
-fn station_field(
-    variables: &mut Variables<PlantFmu>,
-    i: usize,
-    vr: u32,
-    field: &'static str,
-    unit: &'static str,
-    meaning: &str,
-    access: fn(&mut StationParams) -> &mut f64,
-) {
-    let read = access;
-    variables.add(
-        real(names::station(i, field), vr, move |m: &PlantFmu| {
-            let mut s = m.params.vehicle.stations[i].clone();
-            *read(&mut s)
-        })
-        .parameter(move |m: &mut PlantFmu, v| *access(&mut m.params.vehicle.stations[i]) = v)
-        .unit(unit)
-        .describe(format!("{meaning}, {} station", STATION_NAMES[i])),
-    );
 }
 
 impl FmuModel for PlantFmu {
@@ -177,14 +147,13 @@ impl FmuModel for PlantFmu {
             }),
         ];
         for (name, vr, unit, display, meaning, read) in body {
-            let mut b = real(name, vr, move |m: &Self| read(&m.outputs))
-                .output()
-                .unit(unit)
-                .describe(meaning);
-            if let Some(d) = display {
-                b = b.display_unit(d);
-            }
-            v.add(b);
+            v.add(
+                real(name, vr, move |m: &Self| read(&m.outputs))
+                    .output()
+                    .unit(unit)
+                    .display_unit(display)
+                    .describe(meaning),
+            );
         }
 
         type StationOutput = fn(&PlantOutputs, usize) -> f64;
@@ -277,121 +246,181 @@ impl FmuModel for PlantFmu {
             );
         }
 
-        v.add(
-            real(names::BODY_MASS, 1000, |m: &Self| m.params.vehicle.mass)
-                .parameter(|m: &mut Self, x| m.params.vehicle.mass = x)
-                .unit("kg")
-                .display_unit("t")
-                .describe("Nominal sprung mass (the true mass is (1 + load.ratio) times this from load.time on)"),
+        // A Real parameter of `PlantParams` at a field path, with a direct getter and setter.
+        macro_rules! parameter {
+            ($name:expr, $vr:expr, $($field:ident).+, $unit:expr, $display:expr, $meaning:expr) => {
+                v.add(
+                    real($name, $vr, |m: &Self| m.params.$($field).+)
+                        .parameter(|m: &mut Self, x| m.params.$($field).+ = x)
+                        .unit($unit)
+                        .display_unit($display)
+                        .describe($meaning),
+                )
+            };
+        }
+        parameter!(
+            names::BODY_MASS,
+            1000,
+            vehicle.mass,
+            "kg",
+            "t",
+            "Nominal sprung mass (the true mass is (1 + load.ratio) times this from load.time on)"
         );
-        v.add(
-            real(names::BODY_IY, 1001, |m: &Self| m.params.vehicle.iy)
-                .parameter(|m: &mut Self, x| m.params.vehicle.iy = x)
-                .unit("kg.m2")
-                .describe("Nominal pitch inertia about the CG"),
+        parameter!(
+            names::BODY_IY,
+            1001,
+            vehicle.iy,
+            "kg.m2",
+            None,
+            "Nominal pitch inertia about the CG"
         );
-        v.add(
-            real(names::BODY_IX, 1002, |m: &Self| m.params.vehicle.ix)
-                .parameter(|m: &mut Self, x| m.params.vehicle.ix = x)
-                .unit("kg.m2")
-                .describe("Nominal roll inertia about the CG"),
+        parameter!(
+            names::BODY_IX,
+            1002,
+            vehicle.ix,
+            "kg.m2",
+            None,
+            "Nominal roll inertia about the CG"
         );
-        v.add(
-            real(names::GRAVITY, 1003, |m: &Self| m.params.vehicle.g)
-                .parameter(|m: &mut Self, x| m.params.vehicle.g = x)
-                .unit("m/s2")
-                .describe("Gravitational acceleration (acts through the extra load only: states are deviations from the nominal equilibrium)"),
+        parameter!(names::GRAVITY, 1003, vehicle.g, "m/s2", None,
+            "Gravitational acceleration (acts through the extra load only: states are deviations from the nominal equilibrium)");
+        parameter!(
+            names::TRAVEL_LIMIT,
+            1004,
+            vehicle.travel_limit,
+            "m",
+            "mm",
+            "Suspension travel limit, for reporting working-space usage"
         );
-        v.add(
-            real(names::TRAVEL_LIMIT, 1004, |m: &Self| m.params.vehicle.travel_limit)
-                .parameter(|m: &mut Self, x| m.params.vehicle.travel_limit = x)
-                .unit("m")
-                .display_unit("mm")
-                .describe("Suspension travel limit, for reporting working-space usage"),
+        parameter!(
+            names::LOAD_RATIO,
+            1200,
+            load.ratio,
+            None,
+            None,
+            "Load mismatch r: true sprung mass and inertias are (1 + r) times nominal from load.time on"
         );
+        parameter!(
+            names::LOAD_TIME,
+            1201,
+            load.time,
+            "s",
+            None,
+            "Time at which the extra load acts (a step)"
+        );
+        parameter!(
+            names::LOAD_X,
+            1202,
+            load.x,
+            "m",
+            None,
+            "x position of the extra load in the body frame (front positive)"
+        );
+        parameter!(
+            names::LOAD_Y,
+            1203,
+            load.y,
+            "m",
+            None,
+            "y position of the extra load in the body frame (left positive)"
+        );
+        parameter!(names::ROAD_SPEED, 1300, road.speed, "m/s", "km/h", "Vehicle speed");
+        parameter!(
+            names::ROAD_GQ,
+            1301,
+            road.gq,
+            "m3",
+            None,
+            "Road roughness Gq(n0) (ISO 8608 class E: 2048e-6 to 8192e-6)"
+        );
+        parameter!(
+            names::ROAD_N0,
+            1302,
+            road.n0,
+            "1/m",
+            None,
+            "Reference spatial frequency n0"
+        );
+        parameter!(
+            names::ROAD_NC,
+            1303,
+            road.nc,
+            "1/m",
+            None,
+            "Lower cut-off spatial frequency nc of the filtered white noise"
+        );
+        parameter!(
+            names::ROAD_CORRELATION,
+            1304,
+            road.correlation,
+            None,
+            None,
+            "Correlation rho of the left and right white noises"
+        );
+        parameter!(
+            names::ROAD_NOISE_INTENSITY,
+            1305,
+            road.noise_intensity,
+            None,
+            None,
+            "Two-sided intensity S_w of the white noise (0.5 reproduces the ISO 8608 PSD)"
+        );
+        parameter!(
+            names::ROAD_SAMPLE_STEP,
+            1306,
+            road.sample_step,
+            "s",
+            None,
+            "Fixed sampling grid of the road generator (independent of the communication step)"
+        );
+        parameter!(names::SOLVER_STEP, 1400, solver.step, "s", None,
+            "Fixed RK4 step; each communication step ends with a shorter substep if needed, so it ends exactly at t + h");
+
+        // The same for the fields of each station's `StationParams`.
+        macro_rules! station_parameter {
+            ($i:expr, $vr:expr, $field:ident, $unit:expr, $meaning:expr) => {{
+                let i = $i;
+                v.add(
+                    real(names::station(i, stringify!($field)), $vr, move |m: &Self| {
+                        m.params.vehicle.stations[i].$field
+                    })
+                    .parameter(move |m: &mut Self, x| m.params.vehicle.stations[i].$field = x)
+                    .unit($unit)
+                    .describe(format!("{}, {} station", $meaning, STATION_NAMES[i])),
+                )
+            }};
+        }
         for i in 0..STATIONS {
             let base = 1100 + 20 * i as u32;
-            station_field(
-                v,
-                i,
-                base,
-                "lx",
-                "m",
-                "Signed x coordinate from the CG (front positive)",
-                |s| &mut s.lx,
-            );
-            station_field(
-                v,
-                i,
-                base + 1,
-                "ly",
-                "m",
-                "Signed y coordinate from the CG (left positive)",
-                |s| &mut s.ly,
-            );
-            station_field(v, i, base + 2, "ka", "N/m", "Linear suspension stiffness", |s| {
-                &mut s.ka
-            });
-            station_field(v, i, base + 3, "ca", "N.s/m", "Linear suspension damping", |s| {
-                &mut s.ca
-            });
-            station_field(
-                v,
+            station_parameter!(i, base, lx, "m", "Signed x coordinate from the CG (front positive)");
+            station_parameter!(i, base + 1, ly, "m", "Signed y coordinate from the CG (left positive)");
+            station_parameter!(i, base + 2, ka, "N/m", "Linear suspension stiffness");
+            station_parameter!(i, base + 3, ca, "N.s/m", "Linear suspension damping");
+            station_parameter!(
                 i,
                 base + 4,
-                "eps",
+                eps,
                 "1/m2",
-                "Cubic stiffness coefficient (force eps*ka*dy^3)",
-                |s| &mut s.eps,
+                "Cubic stiffness coefficient (force eps*ka*dy^3)"
             );
-            station_field(
-                v,
+            station_parameter!(
                 i,
                 base + 5,
-                "cb",
+                cb,
                 "N.s/m",
-                "Asymmetric damping coefficient of |dy'| (keep below ca)",
-                |s| &mut s.cb,
+                "Asymmetric damping coefficient of |dy'| (keep |cb| <= ca)"
             );
-            station_field(
-                v,
+            station_parameter!(
                 i,
                 base + 6,
-                "cc",
+                cc,
                 "N.(s/m)0.5",
-                "Square-root damping coefficient of sqrt(|dy'|)*sgn(dy')",
-                |s| &mut s.cc,
+                "Square-root damping coefficient of sqrt(|dy'|)*sgn(dy')"
             );
-            station_field(v, i, base + 7, "mu", "kg", "Unsprung (wheel and axle) mass", |s| {
-                &mut s.mu
-            });
-            station_field(v, i, base + 8, "kw", "N/m", "Tyre radial stiffness", |s| &mut s.kw);
-            station_field(v, i, base + 9, "cw", "N.s/m", "Tyre damping", |s| &mut s.cw);
+            station_parameter!(i, base + 7, mu, "kg", "Unsprung (wheel and axle) mass");
+            station_parameter!(i, base + 8, kw, "N/m", "Tyre radial stiffness");
+            station_parameter!(i, base + 9, cw, "N.s/m", "Tyre damping");
         }
-
-        v.add(
-            real(names::LOAD_RATIO, 1200, |m: &Self| m.params.load.ratio)
-                .parameter(|m: &mut Self, x| m.params.load.ratio = x)
-                .describe("Load mismatch r: true sprung mass and inertias are (1 + r) times nominal from load.time on"),
-        );
-        v.add(
-            real(names::LOAD_TIME, 1201, |m: &Self| m.params.load.time)
-                .parameter(|m: &mut Self, x| m.params.load.time = x)
-                .unit("s")
-                .describe("Time at which the extra load acts (a step)"),
-        );
-        v.add(
-            real(names::LOAD_X, 1202, |m: &Self| m.params.load.x)
-                .parameter(|m: &mut Self, x| m.params.load.x = x)
-                .unit("m")
-                .describe("x position of the extra load in the body frame (front positive)"),
-        );
-        v.add(
-            real(names::LOAD_Y, 1203, |m: &Self| m.params.load.y)
-                .parameter(|m: &mut Self, x| m.params.load.y = x)
-                .unit("m")
-                .describe("y position of the extra load in the body frame (left positive)"),
-        );
 
         v.add(
             integer(names::ROAD_SOURCE, 1, |m: &Self| m.params.road.source.to_fmi())
@@ -405,85 +434,6 @@ impl FmuModel for PlantFmu {
             integer(names::ROAD_SEED, 2, |m: &Self| m.params.road.seed as i32)
                 .parameter(|m: &mut Self, x| m.params.road.seed = x as u32 as u64)
                 .describe("Seed of the road generator: the same seed gives the same road bit for bit"),
-        );
-        let road: [OptionalUnitRow<RoadField>; 7] = [
-            (
-                names::ROAD_SPEED,
-                1300,
-                Some("m/s"),
-                Some("km/h"),
-                "Vehicle speed",
-                |p| &mut p.road.speed,
-            ),
-            (
-                names::ROAD_GQ,
-                1301,
-                Some("m3"),
-                None,
-                "Road roughness Gq(n0) (ISO 8608 class E: 2048e-6 to 8192e-6)",
-                |p| &mut p.road.gq,
-            ),
-            (
-                names::ROAD_N0,
-                1302,
-                Some("1/m"),
-                None,
-                "Reference spatial frequency n0",
-                |p| &mut p.road.n0,
-            ),
-            (
-                names::ROAD_NC,
-                1303,
-                Some("1/m"),
-                None,
-                "Lower cut-off spatial frequency nc of the filtered white noise",
-                |p| &mut p.road.nc,
-            ),
-            (
-                names::ROAD_CORRELATION,
-                1304,
-                None,
-                None,
-                "Correlation rho of the left and right white noises",
-                |p| &mut p.road.correlation,
-            ),
-            (
-                names::ROAD_NOISE_INTENSITY,
-                1305,
-                None,
-                None,
-                "Two-sided intensity S_w of the white noise (0.5 reproduces the ISO 8608 PSD)",
-                |p| &mut p.road.noise_intensity,
-            ),
-            (
-                names::ROAD_SAMPLE_STEP,
-                1306,
-                Some("s"),
-                None,
-                "Fixed sampling grid of the road generator (independent of the communication step)",
-                |p| &mut p.road.sample_step,
-            ),
-        ];
-        for (name, vr, unit, display, meaning, access) in road {
-            let mut b = real(name, vr, move |m: &Self| {
-                let mut p = m.params.clone();
-                *access(&mut p)
-            })
-            .parameter(move |m: &mut Self, x| *access(&mut m.params) = x)
-            .describe(meaning);
-            if let Some(u) = unit {
-                b = b.unit(u);
-            }
-            if let Some(d) = display {
-                b = b.display_unit(d);
-            }
-            v.add(b);
-        }
-        v.add(
-            real(names::SOLVER_STEP, 1400, |m: &Self| m.params.solver.step)
-                .parameter(|m: &mut Self, x| m.params.solver.step = x)
-                .unit("s")
-                .describe("Fixed RK4 step; each communication step ends with a shorter substep if needed, so it ends exactly at t + h"),
         );
     }
 
