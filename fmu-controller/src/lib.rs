@@ -174,14 +174,13 @@ impl FmuModel for ControllerFmu {
             ),
         ];
         for (name, vr, unit, display, meaning, field) in body {
-            let mut b = real(name, vr, move |m: &Self| *field(&mut m.measurements.clone()))
-                .input(move |m: &mut Self, x| *field(&mut m.measurements) = x)
-                .unit(unit)
-                .describe(meaning);
-            if let Some(d) = display {
-                b = b.display_unit(d);
-            }
-            v.add(b);
+            v.add(
+                real(name, vr, move |m: &Self| *field(&mut m.measurements.clone()))
+                    .input(move |m: &mut Self, x| *field(&mut m.measurements) = x)
+                    .unit(unit)
+                    .display_unit(display)
+                    .describe(meaning),
+            );
         }
         for (i, station) in STATION_NAMES.iter().enumerate() {
             v.add(
@@ -289,15 +288,15 @@ impl FmuModel for ControllerFmu {
                 ("s", 8, velocity, "Velocity error s of the active law", |o| o.s),
             ];
             for (suffix, offset, unit, meaning, read) in reals {
-                let mut b = real(format!("{channel}.{suffix}"), base + offset, move |m: &Self| {
-                    read(&m.controller.outputs().channels[c])
-                })
-                .output()
-                .describe(format!("{meaning}, {channel} channel"));
-                if !unit.is_empty() {
-                    b = b.unit(unit);
-                }
-                v.add(b);
+                v.add(
+                    real(format!("{channel}.{suffix}"), base + offset, move |m: &Self| {
+                        read(&m.controller.outputs().channels[c])
+                    })
+                    .output()
+                    // "" marks the dimensionless weight norm.
+                    .unit((!unit.is_empty()).then_some(unit))
+                    .describe(format!("{meaning}, {channel} channel")),
+                );
             }
             v.add(
                 boolean(format!("{channel}.saturated"), 21 + c as u32, move |m: &Self| {
@@ -397,7 +396,7 @@ impl FmuModel for ControllerFmu {
             for (k, field) in ChannelGains::FIELD_NAMES.iter().enumerate() {
                 let (unit, meaning) = gain_unit_and_meaning(c, field);
                 let field: &'static str = field;
-                let mut b = real(
+                let b = real(
                     format!("{channel}.{field}"),
                     2000 + 100 * c as u32 + k as u32,
                     move |m: &Self| m.params.channels[c].values()[k],
@@ -407,10 +406,8 @@ impl FmuModel for ControllerFmu {
                         *slot = x;
                     }
                 })
+                .unit(unit)
                 .describe(format!("{meaning}, {channel} channel"));
-                if let Some(u) = unit {
-                    b = b.unit(u);
-                }
                 v.add(b);
             }
         }
