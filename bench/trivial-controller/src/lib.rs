@@ -52,7 +52,7 @@ impl FmuModel for TrivialController {
             v.add(
                 real(*name, 1 + k as u32, move |m: &Self| m.body[k])
                     .input(move |m: &mut Self, x| m.body[k] = x)
-                    .unit(unit)
+                    .unit(*unit)
                     .describe("Measurement (held, unused)"),
             );
         }

@@ -66,7 +66,7 @@ impl FmuModel for TrivialPlant {
             v.add(
                 real(*name, 100 + k as u32, move |m: &Self| m.body[k])
                     .output()
-                    .unit(unit)
+                    .unit(*unit)
                     .describe("Held at its start value"),
             );
         }
