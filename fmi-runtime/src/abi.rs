@@ -9,9 +9,14 @@ use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
 
-/// Marks a live instance, so that a stale or foreign `fmi2Component` is refused instead of
-/// used; cleared when the instance is freed.
-const HANDLE_MAGIC: u64 = 0x4346_4142_435f_464d;
+/// Marks a live instance of model `M`, so that a stale handle, or one of another FMU built
+/// on this runtime, is refused instead of used; cleared when the instance is freed. An
+/// FNV-1a hash of the model identifier, so each FMU has its own.
+fn handle_magic<M: FmuModel>() -> u64 {
+    M::MODEL_IDENTIFIER.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    }) | 1
+}
 
 #[repr(C)]
 struct Handle<M: FmuModel> {
@@ -63,7 +68,7 @@ unsafe fn handle<'a, M: FmuModel>(c: fmi2Component) -> Option<&'a mut Instance<M
     // SAFETY: per this function's contract `c` came from Box::into_raw in `instantiate`; the
     // magic check catches a freed or foreign handle in the common cases.
     let handle = unsafe { &mut *(c as *mut Handle<M>) };
-    if handle.magic != HANDLE_MAGIC {
+    if handle.magic != handle_magic::<M>() {
         return None;
     }
     Some(&mut handle.instance)
@@ -179,15 +184,16 @@ pub unsafe fn instantiate<M: FmuModel>(
     _visible: fmi2Boolean,
     logging_on: fmi2Boolean,
 ) -> fmi2Component {
+    // Copy the callbacks: the struct is only valid during this call. Outside the panic
+    // guard, so that a panic can still be reported through them.
+    let callbacks = if functions.is_null() {
+        None
+    } else {
+        // SAFETY: non-NULL, points to the master's fmi2CallbackFunctions for this call.
+        Some(unsafe { *functions })
+    };
+    let (callback, environment) = callbacks.map_or((None, ptr::null_mut()), |f| (f.logger, f.componentEnvironment));
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        // Copy the callbacks: the struct is only valid during this call.
-        let callbacks = if functions.is_null() {
-            None
-        } else {
-            // SAFETY: non-NULL, points to the master's fmi2CallbackFunctions for this call.
-            Some(unsafe { *functions })
-        };
-        let (callback, environment) = callbacks.map_or((None, ptr::null_mut()), |f| (f.logger, f.componentEnvironment));
         // SAFETY: FMI strings, NULL handled.
         let name = unsafe { text(instance_name) };
         let logger = Logger::new(
@@ -219,13 +225,19 @@ pub unsafe fn instantiate<M: FmuModel>(
         let resources = unsafe { text(resource_location) };
         match Instance::<M>::new(&name, &guid, resources.as_deref(), logger) {
             Ok(instance) => Box::into_raw(Box::new(Handle {
-                magic: HANDLE_MAGIC,
+                magic: handle_magic::<M>(),
                 instance,
             })) as fmi2Component,
             Err(_) => ptr::null_mut(),
         }
     }));
-    outcome.unwrap_or(ptr::null_mut())
+    outcome.unwrap_or_else(|payload| {
+        Logger::new(callback, environment, M::MODEL_IDENTIFIER, true).status(
+            Status::Error,
+            &format!("fmi2Instantiate: internal error (panic: {})", panic_message(&*payload)),
+        );
+        ptr::null_mut()
+    })
 }
 
 /// # Safety

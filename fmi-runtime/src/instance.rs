@@ -42,7 +42,7 @@ mod allowed {
     pub const SETUP_EXPERIMENT: &[S] = &[S::Instantiated];
     pub const ENTER_INITIALIZATION: &[S] = &[S::Instantiated];
     pub const EXIT_INITIALIZATION: &[S] = &[S::InitializationMode];
-    pub const TERMINATE: &[S] = &[S::StepComplete, S::StepFailed, S::StepCanceled];
+    pub const TERMINATE: &[S] = &[S::StepComplete, S::StepFailed];
     pub const RESET: &[S] = &[
         S::Instantiated,
         S::InitializationMode,
@@ -91,7 +91,7 @@ mod allowed {
         S::Error,
     ];
     pub const CANCEL_STEP: &[S] = &[];
-    pub const STATUS: &[S] = &[S::StepComplete, S::StepFailed, S::StepCanceled, S::Terminated];
+    pub const STATUS: &[S] = &[S::StepComplete, S::StepFailed, S::Terminated];
 }
 
 /// Relative tolerance on `currentCommunicationPoint`: masters accumulate `t + h` in
@@ -115,6 +115,9 @@ pub struct Instance<M: FmuModel> {
     /// them here (not behind raw pointers) means a pointer the master made up is refused
     /// rather than dereferenced, and freeing the instance frees them all.
     saved: HashMap<usize, Box<SavedState<M>>>,
+    /// Why the model could not recompute its parameter-dependent values after the last
+    /// change in Initialization Mode, if it could not.
+    refresh_error: Option<String>,
 }
 
 fn model_error<E: std::error::Error + Send + Sync + 'static>(function: &'static str, time: f64, e: E) -> FmiError {
@@ -128,7 +131,11 @@ fn model_error<E: std::error::Error + Send + Sync + 'static>(function: &'static 
 impl<M: FmuModel> Instance<M> {
     /// `fmi2Instantiate` after the C arguments are converted. Refuses a wrong GUID.
     pub fn new(name: &str, guid: &str, resource_location: Option<&str>, logger: Logger) -> Result<Self, String> {
-        let expected = Self::expected_guid();
+        let expected = describe::<M>().guid().map_err(|e| {
+            let message = format!("fmi2Instantiate: cannot derive the GUID from the variable table: {e}");
+            logger.status(Status::Fatal, &message);
+            message
+        })?;
         if guid != expected {
             let message = format!(
                 "fmi2Instantiate: GUID {guid} does not match this binary's {expected}; the modelDescription.xml belongs to another build of {}",
@@ -159,6 +166,7 @@ impl<M: FmuModel> Instance<M> {
             last_successful_time: 0.0,
             resource_dir,
             saved: HashMap::new(),
+            refresh_error: None,
         };
         instance.logger.event(&format!(
             "fmi2Instantiate: {} `{}` (GUID {}), resources {:?}",
@@ -290,7 +298,30 @@ impl<M: FmuModel> Instance<M> {
     pub fn enter_initialization_mode(&mut self) -> Result<Status, FmiError> {
         self.require("fmi2EnterInitializationMode", allowed::ENTER_INITIALIZATION)?;
         self.state = S::InitializationMode;
+        self.refresh();
         Ok(Status::Ok)
+    }
+
+    /// Lets the model recompute its parameter-dependent values (see [`FmuModel::refresh`]).
+    /// Parameters that are not valid together are refused only when initialization ends
+    /// (a master may set them in any order); until then every Get stays OK and the
+    /// computed values are those of the last valid set, which the log says once.
+    fn refresh(&mut self) {
+        match self.model.refresh(self.start_time) {
+            Ok(()) => self.refresh_error = None,
+            Err(e) => {
+                let reason = e.to_string();
+                if self.refresh_error.as_deref() != Some(reason.as_str()) {
+                    self.logger.status(
+                        Status::Warning,
+                        &format!(
+                            "Initialization Mode: {reason}; calculated values stay those of the last valid parameters until this is corrected"
+                        ),
+                    );
+                }
+                self.refresh_error = Some(reason);
+            }
+        }
     }
 
     pub fn exit_initialization_mode(&mut self) -> Result<Status, FmiError> {
@@ -300,6 +331,7 @@ impl<M: FmuModel> Instance<M> {
             .exit_initialization(self.start_time)
             .map_err(|e| model_error(F, self.time, e))?;
         self.state = S::StepComplete;
+        self.refresh_error = None;
         self.logger.event(&format!("{F}: initialized at t = {}", self.time));
         Ok(Status::Ok)
     }
@@ -321,6 +353,7 @@ impl<M: FmuModel> Instance<M> {
         self.stop_time = None;
         self.tolerance = None;
         self.last_successful_time = 0.0;
+        self.refresh_error = None;
         self.logger.event("fmi2Reset: back to the instantiated state");
         Ok(Status::Ok)
     }
@@ -378,6 +411,9 @@ impl<M: FmuModel> Instance<M> {
             if let Some(set) = self.table.lookup(T::KIND, *vr).and_then(|v| T::setter(&v.access)) {
                 set(&mut self.model, value);
             }
+        }
+        if self.state == S::InitializationMode && !vrs.is_empty() {
+            self.refresh();
         }
         Ok(Status::Ok)
     }
@@ -590,6 +626,15 @@ impl<M: FmuModel> Instance<M> {
         // Integrate from the FMU's own clock to the master's t + h so that both clocks agree
         // afterwards, whatever rounding the master's accumulation had.
         let span = end - self.time;
+        if span <= 0.0 || span.is_nan() {
+            return Err(FmiError::InvalidArgument {
+                function: F,
+                message: format!(
+                    "the step from the FMU's time {} to t = {end} is empty at this time resolution (h = {h:e})",
+                    self.time
+                ),
+            });
+        }
         if let Err(e) = self.model.do_step(self.time, span) {
             self.state = S::Error;
             return Err(model_error(F, self.time, e));

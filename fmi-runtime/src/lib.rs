@@ -45,12 +45,25 @@ pub trait FmuModel: Clone + Serialize + DeserializeOwned + Send + 'static {
     const DEFAULT_EXPERIMENT: DefaultExperiment;
     /// HTML for `documentation/index.html`, above the generated variable table.
     const DOCUMENTATION: &'static str = "";
+    /// Whether the outputs and calculated parameters depend on the parameters in
+    /// Initialization Mode (declared in ModelStructure/InitialUnknowns). A model whose
+    /// outputs are constants until the first step says false.
+    const INITIAL_VALUES_DEPEND_ON_PARAMETERS: bool = true;
 
     /// The model with every variable at its start value.
     fn new() -> Self;
 
     /// Fills the variable table. Called once per instance.
     fn variables(variables: &mut Variables<Self>);
+
+    /// Recomputes what depends on parameters (calculated parameters, the outputs at the
+    /// start) after the master changed some: called on entering Initialization Mode and
+    /// after every Set in it, so that a Get there sees the values set so far. On error
+    /// (parameters that are not valid together yet) the model must be unchanged; the
+    /// runtime logs a warning and ExitInitializationMode reports the error.
+    fn refresh(&mut self, _start_time: f64) -> Result<(), Self::Error> {
+        Ok(())
+    }
 
     /// Validates parameters and computes the initial outputs. On error the model must be
     /// unchanged so that the master can correct a parameter and try again.
@@ -81,11 +94,31 @@ pub fn describe<M: FmuModel>() -> ModelDescription {
         generation_tool: concat!("fmi-runtime ", env!("CARGO_PKG_VERSION")).to_string(),
         capabilities: CoSimulationCapabilities::default(),
         default_experiment: M::DEFAULT_EXPERIMENT,
-        variables: table
-            .variables
-            .iter()
-            .map(|v| v.to_scalar_variable(&defaults))
-            .collect(),
+        variables: {
+            let mut variables: Vec<_> = table
+                .variables
+                .iter()
+                .map(|v| v.to_scalar_variable(&defaults))
+                .collect();
+            if M::INITIAL_VALUES_DEPEND_ON_PARAMETERS {
+                // Cautious: every exact parameter, since the model does not declare which.
+                let parameters: Vec<String> = variables
+                    .iter()
+                    .filter(|v| {
+                        v.causality == model_description::Causality::Parameter
+                            && matches!(
+                                model_description::effective_initial(v),
+                                Some(model_description::Initial::Exact)
+                            )
+                    })
+                    .map(|v| v.name.clone())
+                    .collect();
+                for v in &mut variables {
+                    v.initial_dependencies.extend(parameters.iter().cloned());
+                }
+            }
+            variables
+        },
     }
 }
 

@@ -360,6 +360,7 @@ impl<M> Variable<M> {
             initial: self.initial,
             value_type,
             dependencies: self.dependencies.clone(),
+            initial_dependencies: self.dependencies.clone(),
         }
     }
 }

@@ -115,6 +115,8 @@ impl FmuModel for ControllerFmu {
         step_size: 1e-3,
     };
     const DOCUMENTATION: &'static str = include_str!("documentation.html");
+    // The forces and every other output are zero until the first step.
+    const INITIAL_VALUES_DEPEND_ON_PARAMETERS: bool = false;
 
     fn new() -> Self {
         let params = ControllerParams::default();
@@ -450,9 +452,13 @@ impl FmuModel for ControllerFmu {
         );
     }
 
-    fn exit_initialization(&mut self, _start_time: f64) -> Result<(), ControlError> {
+    fn refresh(&mut self, _start_time: f64) -> Result<(), ControlError> {
         self.controller = Controller::new(self.params.clone())?;
         Ok(())
+    }
+
+    fn exit_initialization(&mut self, start_time: f64) -> Result<(), ControlError> {
+        self.refresh(start_time)
     }
 
     fn restored(&mut self) -> Result<(), ControlError> {

@@ -437,12 +437,16 @@ impl FmuModel for PlantFmu {
         );
     }
 
-    fn exit_initialization(&mut self, start_time: f64) -> Result<(), PlantError> {
+    fn refresh(&mut self, start_time: f64) -> Result<(), PlantError> {
         let mut plant = Plant::new(self.params.clone())?;
-        plant.set_start_time(start_time);
+        plant.try_set_start_time(start_time)?;
         self.outputs = plant.outputs();
         self.plant = plant;
         Ok(())
+    }
+
+    fn exit_initialization(&mut self, start_time: f64) -> Result<(), PlantError> {
+        self.refresh(start_time)
     }
 
     fn restored(&mut self) -> Result<(), PlantError> {

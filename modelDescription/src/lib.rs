@@ -141,6 +141,9 @@ pub struct ScalarVariable {
     pub value_type: VariableType,
     /// Names of the inputs an output depends on at the same instant (empty: none).
     pub dependencies: Vec<String>,
+    /// For ModelStructure/InitialUnknowns: the inputs and exact parameters the value
+    /// depends on in Initialization Mode (empty: a constant there).
+    pub initial_dependencies: Vec<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -259,6 +262,19 @@ impl ModelDescription {
                     .iter()
                     .any(|w| w.name == *dep && w.causality == Causality::Input)
                 {
+                    return Err(DescriptionError::UnknownDependency {
+                        output: v.name.clone(),
+                        dependency: dep.clone(),
+                    });
+                }
+            }
+            // In Initialization Mode the knowns are the inputs and the exact variables.
+            for dep in &v.initial_dependencies {
+                let known = self.variables.iter().any(|w| {
+                    w.name == *dep
+                        && (w.causality == Causality::Input || matches!(effective_initial(w), Some(Initial::Exact)))
+                });
+                if !known {
                     return Err(DescriptionError::UnknownDependency {
                         output: v.name.clone(),
                         dependency: dep.clone(),
@@ -438,6 +454,7 @@ mod tests {
                 start,
             },
             dependencies: vec![],
+            initial_dependencies: vec![],
         }
     }
 

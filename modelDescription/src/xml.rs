@@ -241,7 +241,7 @@ pub(crate) fn write(md: &ModelDescription, guid: &str) -> Result<String, Descrip
         start(&mut w, "InitialUnknowns", &[])?;
         for (index, v) in initial_unknowns {
             debug_assert!(effective_initial(v).is_some());
-            let deps = dependency_list(&v.dependencies);
+            let deps = dependency_list(&v.initial_dependencies);
             empty(
                 &mut w,
                 "Unknown",

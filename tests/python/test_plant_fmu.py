@@ -190,3 +190,24 @@ def test_misuse_returns_errors_with_a_log_line_and_the_instance_survives(plant):
 def test_wrong_guid_is_refused(plant):
     with pytest.raises(Exception):
         Instance(plant, "wrong guid", guid="{00000000-0000-0000-0000-000000000000}")
+
+
+def test_initialization_mode_sees_the_parameters_set_so_far(plant):
+    """Calculated values in Initialization Mode follow the parameters already set, and a
+    combination that is not valid yet is reported (warning) and refused at exit."""
+    inst = Instance(plant, "init mode", logging=True)
+    inst.slave.setupExperiment(startTime=0.0)
+    inst.slave.enterInitializationMode()
+    default = inst.get("tire[1].staticLoad")
+    inst.set(**{"body.mass": 30000.0})
+    heavier = inst.get("tire[1].staticLoad")
+    assert heavier > default * 1.1
+    inst.set(**{"body.mass": -1.0})
+    assert any(status == 1 and "body.mass" in message for status, _, message in inst.log)
+    assert inst.get("tire[1].staticLoad") == heavier, "the last valid values stay readable"
+    with pytest.raises(FMICallException):
+        inst.slave.exitInitializationMode()
+    inst.set(**{"body.mass": 30000.0})
+    inst.slave.exitInitializationMode()
+    assert inst.get("tire[1].staticLoad") == heavier
+    inst.free()

@@ -1738,3 +1738,54 @@ fn a_corrupt_plant_state_never_leaves_an_instance_that_reset_cannot_recover() {
 fn a_corrupt_controller_state_never_leaves_an_instance_that_reset_cannot_recover() {
     check_corrupt_states_stay_resettable(controller());
 }
+
+// ---------------------------------------------------------------------------------------
+// Handles of another FMU and empty steps (found in review)
+// ---------------------------------------------------------------------------------------
+
+/// Both FMUs come from the same runtime; each must still refuse the other's instance
+/// instead of treating it as its own (which would be type confusion).
+#[test]
+fn a_component_of_the_other_fmu_is_refused() {
+    let plant_inst = fresh(plant(), State::Instantiated);
+    let controller_inst = fresh(controller(), State::Instantiated);
+    for (api_of, foreign) in [(&plant_inst, &controller_inst), (&controller_inst, &plant_inst)] {
+        // SAFETY: a live component of the other library, passed where the FMI contract
+        // wants one of this library's: exactly the misuse under test.
+        let status = Status(unsafe { api_of.api().fmi2EnterInitializationMode(foreign.c()) });
+        assert_eq!(
+            status,
+            Status::ERROR,
+            "{} accepted {}'s component",
+            who(api_of),
+            who(foreign)
+        );
+        assert_eq!(foreign.probe_state(), Some(State::Instantiated), "{}", who(foreign));
+    }
+}
+
+/// A communication step that is empty at the FMU's time resolution is refused as an
+/// argument error and leaves the instance stepping.
+#[test]
+fn an_empty_step_at_the_time_resolution_is_refused_and_changes_nothing() {
+    for fmu in both() {
+        let inst = fresh(fmu, State::StepComplete);
+        let (c, api) = (inst.c(), inst.api());
+        let mut t = f64::NAN;
+        // SAFETY: a live component and a valid out-pointer.
+        let status = unsafe { api.fmi2GetRealStatus(c, h::fmi2StatusKind_fmi2LastSuccessfulTime, &mut t) };
+        assert_eq!(Status(status), Status::OK, "{}", who(&inst));
+        // Within the communication-point tolerance, and ending before the FMU's time.
+        let current = t - 1e-17 * t.abs().max(1.0);
+        // SAFETY: a live component and plain values.
+        let status = Status(unsafe { api.fmi2DoStep(c, current, 1e-18, 1) });
+        assert_refused(&inst, status, State::StepComplete, &["fmi2DoStep"], "an empty step");
+        // SAFETY: as above; the instance still steps normally.
+        assert_eq!(
+            Status(unsafe { api.fmi2DoStep(c, t, 1e-3, 1) }),
+            Status::OK,
+            "{}",
+            who(&inst)
+        );
+    }
+}
