@@ -1,32 +1,45 @@
 //! Lenient parsing of `fmuResourceLocation`: masters pass `file:///abs`, `file:/abs`,
-//! `file://localhost/abs`, `file:////abs`, percent-encoded spaces and braces, or a plain
-//! path.
+//! `file://localhost/abs`, `file:////abs`, percent-encoded spaces and braces, raw
+//! characters that a URI would have encoded (`#`, `?`, spaces, as when a master just
+//! prepends "file://" to a path), or a plain path.
 
+use percent_encoding::percent_decode_str;
 use std::path::PathBuf;
-use url::Url;
 
-/// The local directory a resource location names, or `None` if it names none.
+/// The local directory a resource location names, or `None` if it names none (another
+/// host, another scheme, an empty path).
 pub fn resource_path(location: &str) -> Option<PathBuf> {
     let location = location.trim();
     if location.is_empty() {
         return None;
     }
-    if let Some(rest) = location.strip_prefix("file:") {
-        // Collapse any number of leading slashes to one; `file://localhost/` names the
-        // local host, which is the only host a shared library can read from.
-        let rest = rest.strip_prefix("//localhost").unwrap_or(rest);
-        let path_part = format!("/{}", rest.trim_start_matches('/'));
-        if let Ok(url) = Url::parse(&format!("file://{path_part}")) {
-            if let Ok(path) = url.to_file_path() {
-                return Some(path);
-            }
-        }
-        return Some(PathBuf::from(path_part));
+    let is_file_uri = location
+        .get(..5)
+        .is_some_and(|scheme| scheme.eq_ignore_ascii_case("file:"));
+    if !is_file_uri {
+        return (!location.contains("://")).then(|| PathBuf::from(location));
     }
-    if location.contains("://") {
+    let rest = &location[5..];
+    let path = match rest.strip_prefix("//") {
+        // An authority: only the local host can be read from a shared library.
+        Some(authority_and_path) => match authority_and_path.strip_prefix("localhost") {
+            Some(path) if path.is_empty() || path.starts_with('/') => path,
+            Some(_) => return None,
+            None if authority_and_path.is_empty() || authority_and_path.starts_with('/') => authority_and_path,
+            None => return None,
+        },
+        None => rest,
+    };
+    let path = path.trim_start_matches('/');
+    if path.is_empty() {
         return None;
     }
-    Some(PathBuf::from(location))
+    // An encoded '/' stays part of a name rather than becoming a separator.
+    let decoded = percent_decode_str(&path.replace("%2F", "%252F").replace("%2f", "%252f"))
+        .decode_utf8_lossy()
+        .into_owned();
+    let is_drive = decoded.as_bytes().get(1) == Some(&b':') && decoded.as_bytes()[0].is_ascii_alphabetic();
+    Some(PathBuf::from(if is_drive { decoded } else { format!("/{decoded}") }))
 }
 
 #[cfg(test)]
@@ -42,12 +55,35 @@ mod tests {
             "file:/tmp/my%20fmu%20%7B1%7D/resources",
             "file://localhost/tmp/my%20fmu%20%7B1%7D/resources",
             "file:////tmp/my%20fmu%20%7B1%7D/resources",
+            "FILE:///tmp/my%20fmu%20%7B1%7D/resources",
             "file:///tmp/my fmu {1}/resources",
             "/tmp/my fmu {1}/resources",
         ] {
             assert_eq!(resource_path(uri), expected, "{uri}");
         }
-        assert_eq!(resource_path(""), None);
-        assert_eq!(resource_path("http://example.com/x"), None);
+        assert_eq!(
+            resource_path("file:///tmp/a#b?c/resources"),
+            Some(PathBuf::from("/tmp/a#b?c/resources"))
+        );
+        assert_eq!(resource_path("file:///tmp/a%2Fb"), Some(PathBuf::from("/tmp/a%2Fb")));
+        assert_eq!(
+            resource_path("file:///C:/fmus/resources"),
+            Some(PathBuf::from("C:/fmus/resources"))
+        );
+    }
+
+    #[test]
+    fn refuses_what_names_no_local_directory() {
+        for uri in [
+            "",
+            "file:",
+            "file://",
+            "file:///",
+            "file://server/share/x",
+            "file://localhostx/y",
+            "http://example.com/x",
+        ] {
+            assert_eq!(resource_path(uri), None, "{uri}");
+        }
     }
 }
