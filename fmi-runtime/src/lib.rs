@@ -66,8 +66,11 @@ pub trait FmuModel: Clone + Serialize + DeserializeOwned + Send + 'static {
     }
 
     /// Validates parameters and computes the initial outputs. On error the model must be
-    /// unchanged so that the master can correct a parameter and try again.
-    fn exit_initialization(&mut self, start_time: f64) -> Result<(), Self::Error>;
+    /// unchanged so that the master can correct a parameter and try again. Most models
+    /// need nothing beyond [`FmuModel::refresh`], which is the default.
+    fn exit_initialization(&mut self, start_time: f64) -> Result<(), Self::Error> {
+        self.refresh(start_time)
+    }
 
     /// Advances from `time` by exactly `h` (> 0) with the inputs held. On error the model
     /// must be unchanged (transactional), so that nothing is lost.

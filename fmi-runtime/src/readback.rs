@@ -3,7 +3,7 @@
 
 use crate::{describe, FmuModel};
 use fmi_schema::fmi2::{Fmi2ModelDescription, ScalarVariableElement};
-use model_description::VariableType;
+use model_description::{Causality, VariableType};
 use std::str::FromStr;
 
 /// Every disagreement between the variable table of `M` and its XML as fmi-schema reads it.
@@ -60,4 +60,16 @@ pub fn check<M: FmuModel>() -> Vec<String> {
         }
     }
     problems
+}
+
+/// Unit, causality and type name of the variable `name` of `M`, for tests of the fixed
+/// interface; `None` if `M` has no such variable.
+pub fn declared<M: FmuModel>(name: &str) -> Option<(Option<&'static str>, Causality, &'static str)> {
+    let md = describe::<M>();
+    let v = md.variables.iter().find(|v| v.name == name)?;
+    let unit = match &v.value_type {
+        VariableType::Real { unit, .. } => *unit,
+        _ => None,
+    };
+    Some((unit, v.causality, v.value_type.type_name()))
 }

@@ -457,10 +457,6 @@ impl FmuModel for ControllerFmu {
         Ok(())
     }
 
-    fn exit_initialization(&mut self, start_time: f64) -> Result<(), ControlError> {
-        self.refresh(start_time)
-    }
-
     fn restored(&mut self) -> Result<(), ControlError> {
         self.params.validate()?;
         let m = &self.measurements;

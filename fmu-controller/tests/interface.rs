@@ -1,7 +1,7 @@
 //! The controller's model description: read back by an independent parser, and carrying
 //! the fixed interface of interface.md.
 
-use fmi_runtime::model_description::{Causality, VariableType};
+use fmi_runtime::model_description::Causality;
 use fmu_controller::ControllerFmu;
 
 #[test]
@@ -11,17 +11,7 @@ fn the_xml_reads_back_with_fmi_schema_as_the_table_wrote_it() {
 }
 
 fn find(name: &str) -> (Option<&'static str>, Causality, &'static str) {
-    let md = fmi_runtime::describe::<ControllerFmu>();
-    let v = md
-        .variables
-        .iter()
-        .find(|v| v.name == name)
-        .unwrap_or_else(|| panic!("{name} is missing"));
-    let unit = match &v.value_type {
-        VariableType::Real { unit, .. } => *unit,
-        _ => None,
-    };
-    (unit, v.causality, v.value_type.type_name())
+    fmi_runtime::readback::declared::<ControllerFmu>(name).unwrap_or_else(|| panic!("{name} is missing"))
 }
 
 #[test]

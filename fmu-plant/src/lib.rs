@@ -445,10 +445,6 @@ impl FmuModel for PlantFmu {
         Ok(())
     }
 
-    fn exit_initialization(&mut self, start_time: f64) -> Result<(), PlantError> {
-        self.refresh(start_time)
-    }
-
     fn restored(&mut self) -> Result<(), PlantError> {
         let plant = self.plant.restored()?;
         self.params.validate()?;

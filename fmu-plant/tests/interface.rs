@@ -1,7 +1,7 @@
 //! The plant's model description: read back by an independent parser, and carrying the
 //! fixed interface of interface.md.
 
-use fmi_runtime::model_description::{Causality, VariableType};
+use fmi_runtime::model_description::Causality;
 use fmu_plant::PlantFmu;
 
 #[test]
@@ -11,17 +11,9 @@ fn the_xml_reads_back_with_fmi_schema_as_the_table_wrote_it() {
 }
 
 fn unit_and_causality(name: &str) -> (Option<&'static str>, Causality) {
-    let md = fmi_runtime::describe::<PlantFmu>();
-    let v = md
-        .variables
-        .iter()
-        .find(|v| v.name == name)
-        .unwrap_or_else(|| panic!("{name} is missing"));
-    let unit = match &v.value_type {
-        VariableType::Real { unit, .. } => *unit,
-        _ => None,
-    };
-    (unit, v.causality)
+    let (unit, causality, _) =
+        fmi_runtime::readback::declared::<PlantFmu>(name).unwrap_or_else(|| panic!("{name} is missing"));
+    (unit, causality)
 }
 
 #[test]

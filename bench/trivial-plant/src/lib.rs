@@ -84,10 +84,6 @@ impl FmuModel for TrivialPlant {
         }
     }
 
-    fn exit_initialization(&mut self, _start_time: f64) -> Result<(), Infallible> {
-        Ok(())
-    }
-
     fn do_step(&mut self, _time: f64, _h: f64) -> Result<(), Infallible> {
         // A copy, so that values really travel round the loop (nothing is optimised
         // away) while the step itself costs next to nothing.
