@@ -52,7 +52,7 @@ class Instance:
 
     def __init__(self, unzipped: Unzipped, name: str = "instance", guid: str | None = None, logging: bool = False):
         self.unzipped = unzipped
-        self.log: list[tuple[int, str, str]] = []
+        self.log: list[tuple[int, str, str, str]] = []
         self.slave = FMU2Slave(
             guid=guid or unzipped.description.guid,
             unzipDirectory=unzipped.directory,
@@ -64,7 +64,7 @@ class Instance:
         self.time = 0.0
 
     def messages(self) -> str:
-        return "\n".join(message for _, _, message in self.log)
+        return "\n".join(message for _, _, message, _ in self.log)
 
     def variable(self, name: str):
         return self.unzipped.by_name[name]
@@ -117,11 +117,11 @@ def outputs_of(unzipped: Unzipped) -> list[str]:
 
 
 def capturing_callbacks(sink: list) -> fmi2CallbackFunctions:
-    """Callbacks whose logger appends (status, category, message) to `sink`; fmpy's native
-    proxy formats the variadic message before it reaches Python."""
+    """Callbacks whose logger appends (status, category, message, instance name) to `sink`;
+    fmpy's native proxy formats the variadic message before it reaches Python."""
 
-    def logger(_env, _instance, status, category, message):
-        sink.append((status, (category or b"").decode(), (message or b"").decode()))
+    def logger(_env, instance, status, category, message):
+        sink.append((status, (category or b"").decode(), (message or b"").decode(), (instance or b"").decode()))
 
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = fmi2CallbackLoggerTYPE(logger)

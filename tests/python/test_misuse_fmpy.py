@@ -18,19 +18,15 @@ import threading
 from ctypes import POINTER, byref, c_double, c_uint
 
 import pytest
-from fmpy import calloc, extract, free, read_model_description
+from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
     fmi2CoSimulation,
     fmi2False,
     fmi2True,
 )
-from fmpy.logging import addLoggerProxy
+from fmu_helpers import capturing_callbacks
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 DIST = REPO / "dist"
@@ -57,16 +53,7 @@ class Master:
 
     @staticmethod
     def make_callbacks(messages):
-        def log(_env, instance_name, status, category, message):
-            messages.append((status, category.decode(), message.decode(), instance_name.decode()))
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        # fmpy's native proxy formats the variadic message before calling `log`.
-        addLoggerProxy(byref(callbacks))
-        return callbacks
+        return capturing_callbacks(messages)
 
     def vr(self, name):
         return self.variables[name].valueReference

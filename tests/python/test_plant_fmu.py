@@ -160,7 +160,7 @@ def expect_error(inst, call, *needles):
     before = len(inst.log)
     with pytest.raises(FMICallException):
         call()
-    text = "\n".join(m for _, _, m in inst.log[before:])
+    text = "\n".join(m for _, _, m, _ in inst.log[before:])
     for needle in needles:
         assert needle in text, text
 
@@ -203,7 +203,7 @@ def test_initialization_mode_sees_the_parameters_set_so_far(plant):
     heavier = inst.get("tire[1].staticLoad")
     assert heavier > default * 1.1
     inst.set(**{"body.mass": -1.0})
-    assert any(status == 1 and "body.mass" in message for status, _, message in inst.log)
+    assert any(status == 1 and "body.mass" in message for status, _, message, _ in inst.log)
     assert inst.get("tire[1].staticLoad") == heavier, "the last valid values stay readable"
     with pytest.raises(FMICallException):
         inst.slave.exitInitializationMode()
