@@ -1,14 +1,15 @@
-use crate::MachineState;
+use crate::api::Num;
 use thiserror::Error;
 
 /// Why a call was refused. Every variant names what was wrong, with the value and, where
 /// it matters, the time, and is logged before the call returns.
 #[derive(Debug, Error)]
 pub enum FmiError {
-    #[error("{function}: illegal call sequence, not allowed in state {state:?}")]
+    #[error("{function}: illegal call sequence, not allowed in state {state}")]
     IllegalCall {
         function: &'static str,
-        state: MachineState,
+        /// The state's name in the standard of the instance's API.
+        state: &'static str,
     },
     #[error("{function}: argument `{argument}` is NULL")]
     NullArgument {
@@ -29,13 +30,13 @@ pub enum FmiError {
         variability: &'static str,
         when: &'static str,
     },
-    #[error("{function}: `{name}` = {value} is not a finite number")]
+    #[error("{function}: `{name}` = {} is not a finite number", Num(*.value))]
     NonFinite {
         function: &'static str,
         name: String,
         value: f64,
     },
-    #[error("{function}: `{name}` = {value} is outside [{min}, {max}]")]
+    #[error("{function}: `{name}` = {} is outside [{}, {}]", Num(*.value), Num(*.min), Num(*.max))]
     OutOfRange {
         function: &'static str,
         name: String,
@@ -45,7 +46,7 @@ pub enum FmiError {
     },
     #[error("{function}: {message}")]
     InvalidArgument { function: &'static str, message: String },
-    #[error("{function} at t = {time}: {source}")]
+    #[error("{function} at t = {}: {source}", Num(*.time))]
     Model {
         function: &'static str,
         time: f64,

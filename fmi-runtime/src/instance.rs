@@ -1,5 +1,9 @@
-//! The safe FMI 2.0 Co-Simulation runtime: one [`Instance`] per `fmi2Instantiate`.
+//! The safe Co-Simulation runtime shared by the FMI 2.0 and FMI 3.0 ABIs: one [`Instance`]
+//! per `fmi2Instantiate` or `fmi3InstantiateCoSimulation`. Both versions run the same state
+//! machine: FMI 3.0's Step Mode is FMI 2.0's StepComplete, and a Co-Simulation FMU without
+//! event mode never enters the states FMI 3.0 adds.
 
+use crate::api::{Api, Call, Num};
 use crate::logging::{Category, Logger};
 use crate::resource::resource_path;
 use crate::state::SavedState;
@@ -11,8 +15,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::PathBuf;
 
-/// The FMI 2.0 Co-Simulation states an instance can be in (`StartAndEnd` is the absence of
-/// an instance; `StepInProgress` never occurs because steps are synchronous).
+/// The Co-Simulation states an instance can be in (`StartAndEnd` is the absence of an
+/// instance; `StepInProgress` never occurs because steps are synchronous). In FMI 3.0
+/// terms `StepComplete` is Step Mode; `StepFailed` and `StepCanceled` are FMI 2.0 only.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum MachineState {
     Instantiated,
@@ -27,7 +32,26 @@ pub enum MachineState {
 
 use MachineState as S;
 
-/// Which calls are legal in which state: the table of FMI 2.0 section 4.2.4.
+impl MachineState {
+    /// The state as the standard of `api` names it.
+    pub fn name(self, api: Api) -> &'static str {
+        match (self, api) {
+            (S::Instantiated, _) => "Instantiated",
+            (S::InitializationMode, _) => "Initialization Mode",
+            (S::StepComplete, Api::Fmi2) => "StepComplete",
+            (S::StepComplete, Api::Fmi3) => "Step Mode",
+            (S::StepFailed, _) => "StepFailed",
+            (S::StepCanceled, _) => "StepCanceled",
+            (S::Terminated, _) => "Terminated",
+            (S::Error, _) => "Error",
+            (S::Fatal, _) => "Fatal",
+        }
+    }
+}
+
+/// Which calls are legal in which state: the table of FMI 2.0 section 4.2.4, which for the
+/// states a Co-Simulation FMU without event mode, clocks or configuration mode has is also
+/// that of FMI 3.0 section 4.3 (Step Mode for StepComplete).
 mod allowed {
     use super::S;
     pub const SET_DEBUG_LOGGING: &[S] = &[
@@ -98,7 +122,12 @@ mod allowed {
 /// different ways, so the FMU's clock and the master's differ by a few ulps.
 const TIME_TOLERANCE: f64 = 1e-9;
 
+/// The value reference FMI 3.0 gives the independent variable `time`, which it requires
+/// in every model description; no variable of a table may use it.
+pub const TIME_VALUE_REFERENCE: u32 = 0;
+
 pub struct Instance<M: FmuModel> {
+    api: Api,
     name: String,
     guid: String,
     logger: Logger,
@@ -129,16 +158,25 @@ fn model_error<E: std::error::Error + Send + Sync + 'static>(function: &'static 
 }
 
 impl<M: FmuModel> Instance<M> {
-    /// `fmi2Instantiate` after the C arguments are converted. Refuses a wrong GUID.
-    pub fn new(name: &str, guid: &str, resource_location: Option<&str>, logger: Logger) -> Result<Self, String> {
-        let expected = describe::<M>().guid().map_err(|e| {
-            let message = format!("fmi2Instantiate: cannot derive the GUID from the variable table: {e}");
+    /// `fmi2Instantiate` or `fmi3InstantiateCoSimulation` after the C arguments are
+    /// converted. Refuses a token (GUID) that is not this binary's.
+    pub fn new(
+        api: Api,
+        name: &str,
+        token: &str,
+        resource_location: Option<&str>,
+        logger: Logger,
+    ) -> Result<Self, String> {
+        let f = Call::Instantiate.name(api);
+        let what = api.token_name();
+        let expected = Self::expected_token(api).map_err(|e| {
+            let message = format!("{f}: cannot derive the {what} from the variable table: {e}");
             logger.status(Status::Fatal, &message);
             message
         })?;
-        if guid != expected {
+        if token != expected {
             let message = format!(
-                "fmi2Instantiate: GUID {guid} does not match this binary's {expected}; the modelDescription.xml belongs to another build of {}",
+                "{f}: {what} {token} does not match this binary's {expected}; the modelDescription.xml belongs to another build of {} (or to the other FMI version)",
                 M::MODEL_IDENTIFIER
             );
             logger.status(Status::Error, &message);
@@ -147,12 +185,13 @@ impl<M: FmuModel> Instance<M> {
         let table = Table::<M>::new();
         let problems = table.check();
         if !problems.is_empty() {
-            let message = format!("fmi2Instantiate: inconsistent variable table: {}", problems.join("; "));
+            let message = format!("{f}: inconsistent variable table: {}", problems.join("; "));
             logger.status(Status::Fatal, &message);
             return Err(message);
         }
         let resource_dir = resource_location.and_then(resource_path);
         let instance = Instance {
+            api,
             name: name.to_string(),
             guid: expected,
             logger,
@@ -168,19 +207,40 @@ impl<M: FmuModel> Instance<M> {
             saved: HashMap::new(),
             refresh_error: None,
         };
+        let resources = match &instance.resource_dir {
+            Some(dir) => format!("resources in {}", dir.display()),
+            None => "no resource directory".to_string(),
+        };
         instance.logger.event(&format!(
-            "fmi2Instantiate: {} `{}` (GUID {}), resources {:?}",
+            "{f}: {} {} `{}` ({what} {}), {resources}",
+            api.version(),
             M::MODEL_IDENTIFIER,
             instance.name,
             instance.guid,
-            instance.resource_dir
         ));
         Ok(instance)
     }
 
     /// The GUID this binary answers to, derived from the variable table.
     pub fn expected_guid() -> String {
-        describe::<M>().guid().unwrap_or_default()
+        Self::expected_token(Api::Fmi2).unwrap_or_default()
+    }
+
+    /// The GUID (FMI 2.0) or instantiation token (FMI 3.0) this binary answers to.
+    pub fn expected_token(api: Api) -> Result<String, model_description::DescriptionError> {
+        let description = describe::<M>();
+        match api {
+            Api::Fmi2 => description.guid(),
+            Api::Fmi3 => description.instantiation_token(),
+        }
+    }
+
+    pub fn api(&self) -> Api {
+        self.api
+    }
+
+    fn call(&self, call: Call) -> &'static str {
+        call.name(self.api)
     }
 
     pub fn name(&self) -> &str {
@@ -218,7 +278,7 @@ impl<M: FmuModel> Instance<M> {
         self.state = S::Error;
         self.logger.status(
             Status::Error,
-            &format!("{function}: internal error (panic: {message}); the instance is in the Error state, call fmi2Reset to continue"),
+            &format!("{function}: internal error (panic: {message}); the instance is in the Error state, call {} to continue", self.call(Call::Reset)),
         );
     }
 
@@ -228,14 +288,14 @@ impl<M: FmuModel> Instance<M> {
         } else {
             Err(FmiError::IllegalCall {
                 function,
-                state: self.state,
+                state: self.state.name(self.api),
             })
         }
     }
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Result<Status, FmiError> {
-        const F: &str = "fmi2SetDebugLogging";
-        self.require(F, allowed::SET_DEBUG_LOGGING)?;
+        let f = self.call(Call::SetDebugLogging);
+        self.require(f, allowed::SET_DEBUG_LOGGING)?;
         if categories.is_empty() {
             self.logger.set_all(on);
             return Ok(Status::Ok);
@@ -243,7 +303,7 @@ impl<M: FmuModel> Instance<M> {
         let mut parsed = Vec::with_capacity(categories.len());
         for name in categories {
             let category = Category::from_name(name).ok_or_else(|| FmiError::InvalidArgument {
-                function: F,
+                function: f,
                 message: format!(
                     "unknown log category `{name}` (declared: {})",
                     Category::ALL.map(|c| c.name()).join(", ")
@@ -263,27 +323,27 @@ impl<M: FmuModel> Instance<M> {
         start_time: f64,
         stop_time: Option<f64>,
     ) -> Result<Status, FmiError> {
-        const F: &str = "fmi2SetupExperiment";
-        self.require(F, allowed::SETUP_EXPERIMENT)?;
+        let f = self.call(Call::SetupExperiment);
+        self.require(f, allowed::SETUP_EXPERIMENT)?;
         if !start_time.is_finite() {
             return Err(FmiError::InvalidArgument {
-                function: F,
-                message: format!("startTime = {start_time} is not finite"),
+                function: f,
+                message: format!("startTime = {} is not finite", Num(start_time)),
             });
         }
         if let Some(stop) = stop_time {
             if stop.is_nan() || stop < start_time {
                 return Err(FmiError::InvalidArgument {
-                    function: F,
-                    message: format!("stopTime = {stop} is before startTime = {start_time}"),
+                    function: f,
+                    message: format!("stopTime = {} is before startTime = {}", Num(stop), Num(start_time)),
                 });
             }
         }
         if let Some(tol) = tolerance {
             if !(tol.is_finite() && tol > 0.0) {
                 return Err(FmiError::InvalidArgument {
-                    function: F,
-                    message: format!("tolerance = {tol} is not a positive number"),
+                    function: f,
+                    message: format!("tolerance = {} is not a positive number", Num(tol)),
                 });
             }
         }
@@ -295,8 +355,22 @@ impl<M: FmuModel> Instance<M> {
         Ok(Status::Ok)
     }
 
+    /// FMI 3.0's EnterInitializationMode, which carries the arguments of FMI 2.0's
+    /// SetupExperiment: refused as a whole, so that a bad argument leaves the instance in
+    /// Instantiated.
+    pub fn enter_initialization_mode_with(
+        &mut self,
+        tolerance: Option<f64>,
+        start_time: f64,
+        stop_time: Option<f64>,
+    ) -> Result<Status, FmiError> {
+        self.require(self.call(Call::EnterInitializationMode), allowed::ENTER_INITIALIZATION)?;
+        self.setup_experiment(tolerance, start_time, stop_time)?;
+        self.enter_initialization_mode()
+    }
+
     pub fn enter_initialization_mode(&mut self) -> Result<Status, FmiError> {
-        self.require("fmi2EnterInitializationMode", allowed::ENTER_INITIALIZATION)?;
+        self.require(self.call(Call::EnterInitializationMode), allowed::ENTER_INITIALIZATION)?;
         self.state = S::InitializationMode;
         self.refresh();
         Ok(Status::Ok)
@@ -325,19 +399,19 @@ impl<M: FmuModel> Instance<M> {
     }
 
     pub fn exit_initialization_mode(&mut self) -> Result<Status, FmiError> {
-        const F: &str = "fmi2ExitInitializationMode";
-        self.require(F, allowed::EXIT_INITIALIZATION)?;
+        let f = self.call(Call::ExitInitializationMode);
+        self.require(f, allowed::EXIT_INITIALIZATION)?;
         self.model
             .exit_initialization(self.start_time)
-            .map_err(|e| model_error(F, self.time, e))?;
+            .map_err(|e| model_error(f, self.time, e))?;
         self.state = S::StepComplete;
         self.refresh_error = None;
-        self.logger.event(&format!("{F}: initialized at t = {}", self.time));
+        self.logger.event(&format!("{f}: initialized at t = {}", Num(self.time)));
         Ok(Status::Ok)
     }
 
     pub fn terminate(&mut self) -> Result<Status, FmiError> {
-        self.require("fmi2Terminate", allowed::TERMINATE)?;
+        self.require(self.call(Call::Terminate), allowed::TERMINATE)?;
         self.state = S::Terminated;
         Ok(Status::Ok)
     }
@@ -345,7 +419,7 @@ impl<M: FmuModel> Instance<M> {
     /// Back to the state right after instantiation: start values, time, every integrator
     /// and random stream. Saved FMU states stay valid.
     pub fn reset(&mut self) -> Result<Status, FmiError> {
-        self.require("fmi2Reset", allowed::RESET)?;
+        self.require(self.call(Call::Reset), allowed::RESET)?;
         self.model = M::new();
         self.state = S::Instantiated;
         self.time = 0.0;
@@ -354,23 +428,28 @@ impl<M: FmuModel> Instance<M> {
         self.tolerance = None;
         self.last_successful_time = 0.0;
         self.refresh_error = None;
-        self.logger.event("fmi2Reset: back to the instantiated state");
+        self.logger.event(&format!("{}: back to the instantiated state", self.call(Call::Reset)));
         Ok(Status::Ok)
     }
 
     fn variable(&self, function: &'static str, kind: ValueKind, vr: u32) -> Result<&crate::Variable<M>, FmiError> {
         self.table.lookup(kind, vr).ok_or(FmiError::UnknownValueReference {
             function,
-            kind: kind.name(),
+            kind: kind.name_in(self.api),
             value_reference: vr,
         })
     }
 
-    /// `fmi2GetReal`, `fmi2GetInteger`, `fmi2GetBoolean`: one loop for all value types.
+    /// `fmi2GetReal`, `fmi2GetInteger`, `fmi2GetBoolean` and their FMI 3.0 counterparts:
+    /// one loop for all value types.
     pub fn get<T: ValueType>(&self, vrs: &[u32], values: &mut [T]) -> Result<Status, FmiError> {
-        let function = T::GET_FUNCTION;
+        let function = self.call(T::GET);
         self.require(function, allowed::GET)?;
         for (vr, out) in vrs.iter().zip(values.iter_mut()) {
+            if let Some(time) = self.independent_variable::<T>(*vr) {
+                *out = time;
+                continue;
+            }
             let v = self.variable(function, T::KIND, *vr)?;
             if let Some(get) = T::getter(&v.access) {
                 let value = get(&self.model);
@@ -391,9 +470,19 @@ impl<M: FmuModel> Instance<M> {
     /// `fmi2SetReal`, `fmi2SetInteger`, `fmi2SetBoolean`. All values are checked before any
     /// is stored, so a refused call changes nothing.
     pub fn set<T: ValueType>(&mut self, vrs: &[u32], values: &[T]) -> Result<Status, FmiError> {
-        let function = T::SET_FUNCTION;
+        let function = self.call(T::SET);
         self.require(function, allowed::SET)?;
         for (vr, &value) in vrs.iter().zip(values) {
+            if self.independent_variable::<T>(*vr).is_some() {
+                return Err(FmiError::InvalidArgument {
+                    function,
+                    message: format!(
+                        "value reference {vr} is `time`, the independent variable; the master sets it through {} and {}",
+                        self.call(Call::EnterInitializationMode),
+                        self.call(Call::DoStep)
+                    ),
+                });
+            }
             let v = self.variable(function, T::KIND, *vr)?;
             self.check_settable(function, v)?;
             if let Some(x) = value.as_real() {
@@ -418,27 +507,42 @@ impl<M: FmuModel> Instance<M> {
         Ok(Status::Ok)
     }
 
-    /// This project's FMUs have no String variables: any reference is unknown.
-    pub fn get_string(&self, vrs: &[u32]) -> Result<Status, FmiError> {
-        const F: &str = "fmi2GetString";
-        self.require(F, allowed::GET)?;
-        match vrs.first() {
-            Some(&vr) => Err(FmiError::UnknownValueReference {
-                function: F,
-                kind: "String",
-                value_reference: vr,
-            }),
-            None => Ok(Status::Ok),
+    /// FMI 3.0's `time` (value reference 0, a Float64) as a value of `T`, if `vr` names it.
+    fn independent_variable<T: ValueType>(&self, vr: u32) -> Option<T> {
+        if self.api == Api::Fmi3 && vr == TIME_VALUE_REFERENCE {
+            T::from_time(self.time)
+        } else {
+            None
         }
     }
 
+    /// This project's FMUs have no String variables: any reference is unknown.
+    pub fn get_string(&self, vrs: &[u32]) -> Result<Status, FmiError> {
+        self.get_absent(self.call(Call::GetString), "String", vrs)
+    }
+
     pub fn set_string(&mut self, vrs: &[u32]) -> Result<Status, FmiError> {
-        const F: &str = "fmi2SetString";
-        self.require(F, allowed::SET)?;
+        self.set_absent(self.call(Call::SetString), "String", vrs)
+    }
+
+    /// A Get of a value type no variable of the table has (String, and in FMI 3.0 Float32,
+    /// the other integer types and Binary): legal with no references, else the first one
+    /// is unknown.
+    pub fn get_absent(&self, function: &'static str, kind: &'static str, vrs: &[u32]) -> Result<Status, FmiError> {
+        self.require(function, allowed::GET)?;
+        Self::no_such_variables(function, kind, vrs)
+    }
+
+    pub fn set_absent(&mut self, function: &'static str, kind: &'static str, vrs: &[u32]) -> Result<Status, FmiError> {
+        self.require(function, allowed::SET)?;
+        Self::no_such_variables(function, kind, vrs)
+    }
+
+    fn no_such_variables(function: &'static str, kind: &'static str, vrs: &[u32]) -> Result<Status, FmiError> {
         match vrs.first() {
             Some(&vr) => Err(FmiError::UnknownValueReference {
-                function: F,
-                kind: "String",
+                function,
+                kind,
                 value_reference: vr,
             }),
             None => Ok(Status::Ok),
@@ -505,12 +609,12 @@ impl<M: FmuModel> Instance<M> {
 
     /// `existing` is the master's `*FMUstate` on entry: one of ours is overwritten in place.
     pub fn get_fmu_state(&mut self, existing: usize) -> Result<usize, FmiError> {
-        const F: &str = "fmi2GetFMUstate";
-        self.require(F, allowed::FMU_STATE)?;
+        let f = self.call(Call::GetFmuState);
+        self.require(f, allowed::FMU_STATE)?;
         let snapshot = self.snapshot();
         if existing != 0 {
             let slot = self.saved.get_mut(&existing).ok_or_else(|| FmiError::State {
-                function: F,
+                function: f,
                 message: format!("*FMUstate = {existing:#x} is neither NULL nor an FMU state of this instance"),
             })?;
             **slot = snapshot;
@@ -520,9 +624,9 @@ impl<M: FmuModel> Instance<M> {
     }
 
     pub fn set_fmu_state(&mut self, address: usize) -> Result<Status, FmiError> {
-        const F: &str = "fmi2SetFMUstate";
-        self.require(F, allowed::FMU_STATE)?;
-        let saved = self.saved_state(F, address)?.clone();
+        let f = self.call(Call::SetFmuState);
+        self.require(f, allowed::FMU_STATE)?;
+        let saved = self.saved_state(f, address)?.clone();
         self.model = saved.model;
         self.state = saved.machine_state;
         self.time = saved.time;
@@ -533,8 +637,8 @@ impl<M: FmuModel> Instance<M> {
     }
 
     pub fn free_fmu_state(&mut self, address: usize) -> Result<Status, FmiError> {
-        const F: &str = "fmi2FreeFMUstate";
-        self.require(F, allowed::FMU_STATE)?;
+        let f = self.call(Call::FreeFmuState);
+        self.require(f, allowed::FMU_STATE)?;
         if address == 0 {
             return Ok(Status::Ok);
         }
@@ -542,7 +646,7 @@ impl<M: FmuModel> Instance<M> {
             .remove(&address)
             .map(|_| Status::Ok)
             .ok_or_else(|| FmiError::State {
-                function: F,
+                function: f,
                 message: format!("{address:#x} is not an FMU state of this instance"),
             })
     }
@@ -555,18 +659,18 @@ impl<M: FmuModel> Instance<M> {
     }
 
     pub fn deserialize_fmu_state(&mut self, bytes: &[u8], existing: usize) -> Result<usize, FmiError> {
-        const F: &str = "fmi2DeSerializeFMUstate";
-        self.require(F, allowed::FMU_STATE)?;
+        let f = self.call(Call::DeserializeFmuState);
+        self.require(f, allowed::FMU_STATE)?;
         let mut state = SavedState::<M>::from_bytes(bytes, &self.guid)
-            .map_err(|message| FmiError::State { function: F, message })?;
+            .map_err(|message| FmiError::State { function: f, message })?;
         // Only states this runtime can be in, with finite clocks: anything else is a
         // corrupt buffer, and restoring it could leave an instance nothing can recover.
         if !allowed::RESTORABLE.contains(&state.machine_state) {
             return Err(FmiError::State {
-                function: F,
+                function: f,
                 message: format!(
-                    "the state carries machine state {:?}, which no saved state can have",
-                    state.machine_state
+                    "the state carries machine state {}, which no saved state can have",
+                    state.machine_state.name(self.api)
                 ),
             });
         }
@@ -578,11 +682,14 @@ impl<M: FmuModel> Instance<M> {
         ];
         if clocks.iter().any(|t| !t.is_finite()) {
             return Err(FmiError::State {
-                function: F,
-                message: format!("the state carries a non-finite time ({clocks:?})"),
+                function: f,
+                message: format!(
+                    "the state carries a non-finite time ({})",
+                    clocks.map(|t| Num(t).to_string()).join(", ")
+                ),
             });
         }
-        state.model.restored().map_err(|e| model_error(F, state.time, e))?;
+        state.model.restored().map_err(|e| model_error(f, state.time, e))?;
         if existing != 0 {
             if let Some(slot) = self.saved.get_mut(&existing) {
                 **slot = state;
@@ -593,24 +700,26 @@ impl<M: FmuModel> Instance<M> {
     }
 
     pub fn do_step(&mut self, current_point: f64, h: f64) -> Result<Status, FmiError> {
-        const F: &str = "fmi2DoStep";
-        self.require(F, allowed::DO_STEP)?;
+        let f = self.call(Call::DoStep);
+        self.require(f, allowed::DO_STEP)?;
         if !(h.is_finite() && h > 0.0) {
             return Err(FmiError::InvalidArgument {
-                function: F,
+                function: f,
                 message: format!(
-                    "communicationStepSize = {h} at t = {}; it must be a positive finite number",
-                    self.time
+                    "communicationStepSize = {} at t = {}; it must be a positive finite number",
+                    Num(h),
+                    Num(self.time)
                 ),
             });
         }
         let tolerance = TIME_TOLERANCE * self.time.abs().max(1.0);
         if !current_point.is_finite() || (current_point - self.time).abs() > tolerance {
             return Err(FmiError::InvalidArgument {
-                function: F,
+                function: f,
                 message: format!(
-                    "currentCommunicationPoint = {current_point} does not match the FMU's time {} (tolerance {tolerance:e})",
-                    self.time
+                    "currentCommunicationPoint = {} does not match the FMU's time {} (tolerance {tolerance:e})",
+                    Num(current_point),
+                    Num(self.time)
                 ),
             });
         }
@@ -618,8 +727,13 @@ impl<M: FmuModel> Instance<M> {
         if let Some(stop) = self.stop_time {
             if end > stop + tolerance {
                 return Err(FmiError::InvalidArgument {
-                    function: F,
-                    message: format!("step to t = {end} goes past the stop time {stop} set in fmi2SetupExperiment"),
+                    function: f,
+                    message: format!(
+                        "step to t = {} goes past the stop time {} set in {}",
+                        Num(end),
+                        Num(stop),
+                        self.call(Call::SetupExperiment)
+                    ),
                 });
             }
         }
@@ -628,21 +742,22 @@ impl<M: FmuModel> Instance<M> {
         let span = end - self.time;
         if span <= 0.0 || span.is_nan() {
             return Err(FmiError::InvalidArgument {
-                function: F,
+                function: f,
                 message: format!(
-                    "the step from the FMU's time {} to t = {end} is empty at this time resolution (h = {h:e})",
-                    self.time
+                    "the step from the FMU's time {} to t = {} is empty at this time resolution (h = {h:e})",
+                    Num(self.time),
+                    Num(end)
                 ),
             });
         }
         if let Err(e) = self.model.do_step(self.time, span) {
             self.state = S::Error;
-            return Err(model_error(F, self.time, e));
+            return Err(model_error(f, self.time, e));
         }
         self.time = end;
         self.last_successful_time = end;
         if self.logger.is_enabled(Category::All) {
-            self.logger.log(Status::Ok, Category::All, &format!("{F}: t = {end}"));
+            self.logger.log(Status::Ok, Category::All, &format!("{f}: t = {}", Num(end)));
         }
         Ok(Status::Ok)
     }
@@ -652,14 +767,24 @@ impl<M: FmuModel> Instance<M> {
         Ok(Status::Ok)
     }
 
+    /// A call of a capability the FMU does not declare. In FMI 2.0 a call out of its
+    /// states is reported as such first; the FMI 3.0 functions of this kind (clocks, event
+    /// mode, Model Exchange, configuration mode, ...) belong to states this FMU never
+    /// enters, so the missing capability is the one thing to say.
     pub fn unsupported(&self, function: &'static str, message: &'static str) -> Result<Status, FmiError> {
-        let states = match function {
-            "fmi2GetDirectionalDerivative" => allowed::DIRECTIONAL_DERIVATIVE,
-            "fmi2SetRealInputDerivatives" => allowed::SET_INPUT_DERIVATIVES,
-            _ => allowed::GET_OUTPUT_DERIVATIVES,
-        };
-        self.require(function, states)?;
+        if self.api == Api::Fmi2 {
+            let states = match function {
+                "fmi2GetDirectionalDerivative" => allowed::DIRECTIONAL_DERIVATIVE,
+                "fmi2SetRealInputDerivatives" => allowed::SET_INPUT_DERIVATIVES,
+                _ => allowed::GET_OUTPUT_DERIVATIVES,
+            };
+            self.require(function, states)?;
+        }
         Err(FmiError::Unsupported { function, message })
+    }
+
+    pub fn last_successful_time(&self) -> f64 {
+        self.last_successful_time
     }
 
     pub fn get_status(&self, kind: u32) -> Result<(Status, Status), FmiError> {

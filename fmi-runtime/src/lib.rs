@@ -1,13 +1,14 @@
 //! A generic FMI 2.0 Co-Simulation runtime.
 //!
 //! Three layers, each in its own room:
-//! - [`abi`] and the [`export_fmi2!`] macro: the only `unsafe` code. It checks pointers,
+//! - [`abi`] and the [`export_fmi2!`] and [`export_fmi3!`] macros: the only `unsafe` code. It checks pointers,
 //!   converts C arguments into slices and strings, catches panics and calls
 //! - [`Instance`]: the safe runtime (state machine, logging, time, FMU state,
 //!   serialization) which knows no physics and drives
 //! - a model implementing [`FmuModel`], which knows no FMI beyond its variable table.
 
 pub mod abi;
+mod api;
 mod error;
 mod instance;
 mod logging;
@@ -18,13 +19,15 @@ mod state;
 mod table;
 pub mod types;
 
+pub use api::{Api, Call, Num};
 pub use error::FmiError;
-pub use instance::{Instance, MachineState};
+pub use instance::{Instance, MachineState, TIME_VALUE_REFERENCE};
 pub use logging::{Category, Logger};
 pub use model_description;
 pub use resource::resource_path;
 pub use state::{SavedState, STATE_FORMAT_VERSION, STATE_MAGIC};
 pub use table::{boolean, integer, real, Access, Builder, Table, ValueKind, ValueType, Variable, Variables};
+pub use types::Status;
 
 use model_description::{CoSimulationCapabilities, DefaultExperiment, ModelDescription};
 use serde::{de::DeserializeOwned, Serialize};
@@ -55,6 +58,13 @@ pub trait FmuModel: Clone + Serialize + DeserializeOwned + Send + 'static {
 
     /// Fills the variable table. Called once per instance.
     fn variables(variables: &mut Variables<Self>);
+
+    /// The FMI 3.0 terminals (terminalsAndIcons/terminalsAndIcons.xml): groups of inputs
+    /// or outputs that an importer connects as one. Build them from the names the
+    /// variable table uses; every member must be an input or output of the table.
+    fn terminals() -> Vec<model_description::Terminal> {
+        Vec::new()
+    }
 
     /// Recomputes what depends on parameters (calculated parameters, the outputs at the
     /// start) after the master changed some: called on entering Initialization Mode and
@@ -122,30 +132,127 @@ pub fn describe<M: FmuModel>() -> ModelDescription {
             }
             variables
         },
+        terminals: M::terminals(),
     }
+}
+
+/// Why the description files of an FMU could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum DescribeError {
+    #[error(transparent)]
+    Description(#[from] model_description::DescriptionError),
+    #[error("cannot write {}: {source}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// Writes each `(path relative to dir, content)`, creating the folders on the way.
+fn write_files(dir: &std::path::Path, files: &[(&str, String)]) -> Result<(), DescribeError> {
+    for (relative, content) in files {
+        let path = dir.join(relative);
+        let io = |source| DescribeError::Io {
+            path: path.clone(),
+            source,
+        };
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(io)?;
+        }
+        std::fs::write(&path, content).map_err(io)?;
+    }
+    Ok(())
 }
 
 /// Writes `modelDescription.xml` and `documentation/index.html` of `M` under `dir`, for
 /// packaging. Each FMU crate calls this from a small binary so that the description comes
 /// from the variable table itself, never from loading the built library.
-pub fn write_description_files<M: FmuModel>(dir: &std::path::Path) -> Result<(), Box<dyn std::error::Error>> {
+pub fn write_description_files<M: FmuModel>(dir: &std::path::Path) -> Result<(), DescribeError> {
     let md = describe::<M>();
-    std::fs::create_dir_all(dir.join("documentation"))?;
-    std::fs::write(dir.join("modelDescription.xml"), md.to_xml()?)?;
-    std::fs::write(
-        dir.join("documentation").join("index.html"),
-        model_description::to_html(&md, M::DOCUMENTATION),
-    )?;
-    Ok(())
+    write_files(
+        dir,
+        &[
+            ("modelDescription.xml", md.to_xml()?),
+            ("documentation/index.html", model_description::to_html(&md, M::DOCUMENTATION)),
+        ],
+    )
 }
 
-/// The body of each FMU crate's `describe` binary: `<binary> <output-dir>`.
-pub fn describe_main<M: FmuModel>() -> std::process::ExitCode {
-    let Some(dir) = std::env::args_os().nth(1) else {
-        eprintln!("usage: {}-describe <output-dir>", M::MODEL_IDENTIFIER);
-        return std::process::ExitCode::from(2);
+/// The FMI 3.0 counterpart of [`write_description_files`]: `modelDescription.xml` (FMI
+/// 3.0), `documentation/index.html` and, if `M` declares terminals,
+/// `terminalsAndIcons/terminalsAndIcons.xml`.
+pub fn write_description_files_fmi3<M: FmuModel>(dir: &std::path::Path) -> Result<(), DescribeError> {
+    let md = describe::<M>();
+    let mut files = vec![
+        ("modelDescription.xml", md.to_xml_fmi3()?),
+        (
+            "documentation/index.html",
+            model_description::to_html_for(&md, M::DOCUMENTATION, model_description::FmiVersion::Fmi3),
+        ),
+    ];
+    if !md.terminals.is_empty() {
+        files.push((
+            "terminalsAndIcons/terminalsAndIcons.xml",
+            md.to_terminals_and_icons_xml()?,
+        ));
+    }
+    write_files(dir, &files)
+}
+
+/// The arguments of a `describe` binary after its name: one output folder and optionally
+/// `--fmi 2` (the default) or `--fmi 3`, in any order. The error is the reason to print.
+pub fn parse_describe_args(
+    args: impl IntoIterator<Item = std::ffi::OsString>,
+) -> Result<(std::path::PathBuf, model_description::FmiVersion), String> {
+    use model_description::FmiVersion;
+    let version_of = |value: Option<std::ffi::OsString>| match value.as_ref().and_then(|v| v.to_str()) {
+        Some("2" | "2.0") => Ok(FmiVersion::Fmi2),
+        Some("3" | "3.0") => Ok(FmiVersion::Fmi3),
+        Some(other) => Err(format!("--fmi takes 2 or 3, not `{other}`")),
+        None => Err("--fmi needs a version, 2 or 3".to_string()),
     };
-    match write_description_files::<M>(std::path::Path::new(&dir)) {
+    let mut dir = None;
+    let mut version = None;
+    let mut args = args.into_iter();
+    while let Some(arg) = args.next() {
+        let text = arg.to_str();
+        let value = match text {
+            Some("--fmi") => Some(args.next()),
+            Some(t) => t.strip_prefix("--fmi=").map(|v| Some(v.into())),
+            None => None,
+        };
+        if let Some(value) = value {
+            if version.replace(version_of(value)?).is_some() {
+                return Err("--fmi given twice".to_string());
+            }
+        } else if text.is_some_and(|t| t.starts_with('-')) {
+            return Err(format!("unknown option `{}`", arg.to_string_lossy()));
+        } else if dir.replace(std::path::PathBuf::from(arg)).is_some() {
+            return Err("more than one output folder".to_string());
+        }
+    }
+    let dir = dir.ok_or_else(|| "no output folder".to_string())?;
+    Ok((dir, version.unwrap_or(FmiVersion::Fmi2)))
+}
+
+/// The body of each FMU crate's `describe` binary: `<binary> <output-dir> [--fmi 2|3]`,
+/// FMI 2.0 by default. Bad arguments print one usage line and exit with 2.
+pub fn describe_main<M: FmuModel>() -> std::process::ExitCode {
+    let (dir, version) = match parse_describe_args(std::env::args_os().skip(1)) {
+        Ok(parsed) => parsed,
+        Err(reason) => {
+            eprintln!(
+                "{id}-describe: {reason}; usage: {id}-describe <output-dir> [--fmi 2|3]",
+                id = M::MODEL_IDENTIFIER
+            );
+            return std::process::ExitCode::from(2);
+        }
+    };
+    let written = match version {
+        model_description::FmiVersion::Fmi2 => write_description_files::<M>(&dir),
+        model_description::FmiVersion::Fmi3 => write_description_files_fmi3::<M>(&dir),
+    };
+    match written {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{}: cannot write the model description: {e}", M::MODEL_IDENTIFIER);

@@ -1,7 +1,7 @@
 //! Messages to the master's logger: always with the format "%s" (so a '%' in a message is
 //! never interpreted), always with a declared category, and never through a NULL logger.
 
-use crate::types::{fmi2CallbackLogger, fmi2ComponentEnvironment, Status};
+use crate::types::{fmi2CallbackLogger, fmi2ComponentEnvironment, fmi3InstanceEnvironment, fmi3LogMessageCallback, Status};
 use std::ffi::CString;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -54,10 +54,21 @@ impl Category {
     }
 }
 
+/// Where messages go: the callback of the API the instance was created through.
+enum Sink {
+    Fmi2 {
+        callback: fmi2CallbackLogger,
+        environment: fmi2ComponentEnvironment,
+    },
+    Fmi3 {
+        callback: fmi3LogMessageCallback,
+        environment: fmi3InstanceEnvironment,
+    },
+}
+
 /// The master's logger, copied at instantiation together with its environment pointer.
 pub struct Logger {
-    callback: fmi2CallbackLogger,
-    environment: fmi2ComponentEnvironment,
+    sink: Sink,
     instance_name: CString,
     enabled: [bool; 6],
 }
@@ -74,9 +85,23 @@ impl Logger {
         instance_name: &str,
         logging_on: bool,
     ) -> Logger {
+        Self::with_sink(Sink::Fmi2 { callback, environment }, instance_name, logging_on)
+    }
+
+    /// The FMI 3.0 logger: its callback takes no instance name, the environment tells
+    /// the master which instance speaks.
+    pub fn new_fmi3(
+        callback: fmi3LogMessageCallback,
+        environment: fmi3InstanceEnvironment,
+        instance_name: &str,
+        logging_on: bool,
+    ) -> Logger {
+        Self::with_sink(Sink::Fmi3 { callback, environment }, instance_name, logging_on)
+    }
+
+    fn with_sink(sink: Sink, instance_name: &str, logging_on: bool) -> Logger {
         let mut logger = Logger {
-            callback,
-            environment,
+            sink,
             instance_name: c_text(instance_name),
             enabled: [false; 6],
         };
@@ -101,24 +126,40 @@ impl Logger {
     }
 
     pub fn has_callback(&self) -> bool {
-        self.callback.is_some()
+        match self.sink {
+            Sink::Fmi2 { callback, .. } => callback.is_some(),
+            Sink::Fmi3 { callback, .. } => callback.is_some(),
+        }
     }
 
     pub fn log(&self, status: Status, category: Category, message: &str) {
         if !self.is_enabled(category) {
             return;
         }
-        let Some(callback) = self.callback else {
-            return;
-        };
-        crate::abi::invoke_logger(
-            callback,
-            self.environment,
-            &self.instance_name,
-            status,
-            &c_text(category.name()),
-            &c_text(message),
-        );
+        match self.sink {
+            Sink::Fmi2 {
+                callback: Some(callback),
+                environment,
+            } => crate::abi::fmi2::invoke_logger(
+                callback,
+                environment,
+                &self.instance_name,
+                status,
+                &c_text(category.name()),
+                &c_text(message),
+            ),
+            Sink::Fmi3 {
+                callback: Some(callback),
+                environment,
+            } => crate::abi::fmi3::invoke_log_message(
+                callback,
+                environment,
+                status,
+                &c_text(category.name()),
+                &c_text(message),
+            ),
+            Sink::Fmi2 { callback: None, .. } | Sink::Fmi3 { callback: None, .. } => {}
+        }
     }
 
     pub fn status(&self, status: Status, message: &str) {

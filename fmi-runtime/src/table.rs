@@ -3,6 +3,7 @@
 //! constructed model) and dependencies. The XML, the GUID and the getters and setters all
 //! come from it.
 
+use crate::api::{Api, Call};
 use crate::FmuModel;
 use model_description::{Causality, Initial, ScalarVariable, Variability, VariableType};
 
@@ -68,20 +69,24 @@ pub struct Variable<M> {
 pub trait ValueType: Copy + 'static {
     const DEFAULT_VARIABILITY: Variability;
     const KIND: ValueKind;
-    const GET_FUNCTION: &'static str;
-    const SET_FUNCTION: &'static str;
+    const GET: Call;
+    const SET: Call;
     fn access<M>(get: Getter<M, Self>, set: Option<Setter<M, Self>>) -> Access<M>;
     fn getter<M>(access: &Access<M>) -> Option<&Getter<M, Self>>;
     fn setter<M>(access: &Access<M>) -> Option<&Setter<M, Self>>;
     /// The value as a number for finiteness and range checks; `None` for Booleans.
     fn as_real(self) -> Option<f64>;
+    /// The independent variable `time` as a value of this type: only a Real is one.
+    fn from_time(_time: f64) -> Option<Self> {
+        None
+    }
 }
 
 impl ValueType for f64 {
     const DEFAULT_VARIABILITY: Variability = Variability::Continuous;
     const KIND: ValueKind = ValueKind::Real;
-    const GET_FUNCTION: &'static str = "fmi2GetReal";
-    const SET_FUNCTION: &'static str = "fmi2SetReal";
+    const GET: Call = Call::GetReal;
+    const SET: Call = Call::SetReal;
     fn access<M>(get: Getter<M, f64>, set: Option<Setter<M, f64>>) -> Access<M> {
         Access::Real { get, set }
     }
@@ -100,13 +105,16 @@ impl ValueType for f64 {
     fn as_real(self) -> Option<f64> {
         Some(self)
     }
+    fn from_time(time: f64) -> Option<Self> {
+        Some(time)
+    }
 }
 
 impl ValueType for i32 {
     const DEFAULT_VARIABILITY: Variability = Variability::Discrete;
     const KIND: ValueKind = ValueKind::Integer;
-    const GET_FUNCTION: &'static str = "fmi2GetInteger";
-    const SET_FUNCTION: &'static str = "fmi2SetInteger";
+    const GET: Call = Call::GetInteger;
+    const SET: Call = Call::SetInteger;
     fn access<M>(get: Getter<M, i32>, set: Option<Setter<M, i32>>) -> Access<M> {
         Access::Integer { get, set }
     }
@@ -130,8 +138,8 @@ impl ValueType for i32 {
 impl ValueType for bool {
     const DEFAULT_VARIABILITY: Variability = Variability::Discrete;
     const KIND: ValueKind = ValueKind::Boolean;
-    const GET_FUNCTION: &'static str = "fmi2GetBoolean";
-    const SET_FUNCTION: &'static str = "fmi2SetBoolean";
+    const GET: Call = Call::GetBoolean;
+    const SET: Call = Call::SetBoolean;
     fn access<M>(get: Getter<M, bool>, set: Option<Setter<M, bool>>) -> Access<M> {
         Access::Boolean { get, set }
     }
@@ -371,15 +379,14 @@ impl<M> Variable<M> {
 struct ReferenceIndex {
     dense: Vec<u32>,
     sparse: Vec<(u32, u32)>,
-    entries: usize,
 }
 
 impl ReferenceIndex {
     const ABSENT: u32 = u32::MAX;
 
     fn new(mut pairs: Vec<(u32, u32)>) -> Self {
+        // Duplicates are refused by `Table::check` before any lookup matters.
         pairs.sort_unstable();
-        let entries = pairs.len();
         pairs.dedup_by_key(|p| p.0);
         let max = pairs.last().map_or(0, |p| p.0 as usize);
         if max < 16 * pairs.len() + 4096 {
@@ -390,13 +397,11 @@ impl ReferenceIndex {
             ReferenceIndex {
                 dense,
                 sparse: Vec::new(),
-                entries,
             }
         } else {
             ReferenceIndex {
                 dense: Vec::new(),
                 sparse: pairs,
-                entries,
             }
         }
     }
@@ -413,17 +418,6 @@ impl ReferenceIndex {
             .binary_search_by_key(&vr, |p| p.0)
             .ok()
             .map(|k| self.sparse[k].1 as usize)
-    }
-
-    /// References that appear more than once.
-    fn duplicates(&self) -> usize {
-        self.entries
-            - self
-                .dense
-                .iter()
-                .filter(|&&i| i != Self::ABSENT)
-                .count()
-                .max(self.sparse.len())
     }
 }
 
@@ -443,11 +437,18 @@ pub enum ValueKind {
 }
 
 impl ValueKind {
+    /// The FMI 2.0 type name.
     pub fn name(self) -> &'static str {
-        match self {
-            ValueKind::Real => "Real",
-            ValueKind::Integer => "Integer",
-            ValueKind::Boolean => "Boolean",
+        self.name_in(Api::Fmi2)
+    }
+
+    pub fn name_in(self, api: Api) -> &'static str {
+        match (self, api) {
+            (ValueKind::Real, Api::Fmi2) => "Real",
+            (ValueKind::Real, Api::Fmi3) => "Float64",
+            (ValueKind::Integer, Api::Fmi2) => "Integer",
+            (ValueKind::Integer, Api::Fmi3) => "Int32",
+            (ValueKind::Boolean, _) => "Boolean",
         }
     }
 }
@@ -483,14 +484,29 @@ impl<M: FmuModel> Table<M> {
         index.get(vr).map(|i| &self.variables[i])
     }
 
-    /// Problems that would make the table inconsistent: duplicate names or value
-    /// references, parameters and inputs without a setter.
+    /// Problems that would make the table inconsistent: duplicate names, a value
+    /// reference used twice (across all types: FMI 3.0 demands it, and one numbering
+    /// serves both versions), value reference 0 (FMI 3.0's `time`), parameters and inputs
+    /// without a setter.
     pub fn check(&self) -> Vec<String> {
         let mut problems = Vec::new();
         let mut names = std::collections::HashSet::new();
+        let mut references: std::collections::HashMap<u32, &str> = std::collections::HashMap::new();
         for v in &self.variables {
             if !names.insert(v.name.as_str()) {
                 problems.push(format!("{}: name used twice", v.name));
+            }
+            if v.value_reference == model_description::TIME_VALUE_REFERENCE {
+                problems.push(format!(
+                    "{}: value reference {} is reserved for the FMI 3.0 independent variable `time`",
+                    v.name,
+                    v.value_reference
+                ));
+            } else if let Some(first) = references.insert(v.value_reference, v.name.as_str()) {
+                problems.push(format!(
+                    "{}: value reference {} is also used by `{first}`",
+                    v.name, v.value_reference
+                ));
             }
             if matches!(v.causality, Causality::Parameter | Causality::Input) && !v.access.has_setter() {
                 problems.push(format!(
@@ -499,9 +515,6 @@ impl<M: FmuModel> Table<M> {
                     v.causality.as_str()
                 ));
             }
-        }
-        if self.real.duplicates() + self.integer.duplicates() + self.boolean.duplicates() > 0 {
-            problems.push("a value reference is used twice for the same type".to_string());
         }
         problems
     }
@@ -516,9 +529,54 @@ impl<M: FmuModel> Default for Table<M> {
 #[cfg(test)]
 mod tests {
     use super::ReferenceIndex;
+    use crate::{boolean, integer, real, FmuModel, Table, Variables};
+    use model_description::DefaultExperiment;
+    use serde::{Deserialize, Serialize};
+
+    /// A table that breaks the value-reference rules twice.
+    #[derive(Clone, Serialize, Deserialize)]
+    struct Clashing {
+        x: f64,
+        n: i32,
+        b: bool,
+    }
+
+    impl FmuModel for Clashing {
+        type Error = std::convert::Infallible;
+        const MODEL_IDENTIFIER: &'static str = "Clashing";
+        const MODEL_NAME: &'static str = "Clashing";
+        const DESCRIPTION: &'static str = "value references used twice";
+        const DEFAULT_EXPERIMENT: DefaultExperiment = DefaultExperiment {
+            start_time: 0.0,
+            stop_time: 1.0,
+            step_size: 0.1,
+        };
+        fn new() -> Self {
+            Clashing { x: 0.0, n: 0, b: false }
+        }
+        fn variables(v: &mut Variables<Self>) {
+            v.add(real("x", 1, |m: &Self| m.x).output());
+            // Another type, the same number: FMI 2.0 would allow it, FMI 3.0 does not.
+            v.add(integer("n", 1, |m: &Self| m.n).output());
+            // FMI 3.0's `time`.
+            v.add(boolean("b", 0, |m: &Self| m.b).output());
+            v.add(real("y", 2, |m: &Self| m.x).output());
+        }
+        fn do_step(&mut self, _time: f64, _h: f64) -> Result<(), Self::Error> {
+            Ok(())
+        }
+    }
 
     #[test]
-    fn dense_and_sparse_indices_agree_and_count_duplicates() {
+    fn check_refuses_a_value_reference_shared_across_types_and_zero() {
+        let problems = Table::<Clashing>::new().check();
+        assert_eq!(problems.len(), 2, "{problems:?}");
+        assert!(problems[0].starts_with("n: value reference 1 is also used by `x`"), "{problems:?}");
+        assert!(problems[1].starts_with("b: value reference 0 is reserved"), "{problems:?}");
+    }
+
+    #[test]
+    fn dense_and_sparse_indices_agree() {
         let pairs = vec![(5, 0), (1, 1), (4000, 2), (7, 3)];
         let dense = ReferenceIndex::new(pairs.clone());
         assert!(!dense.dense.is_empty());
@@ -534,11 +592,5 @@ mod tests {
             assert_eq!(dense.get(missing), None);
             assert_eq!(sparse.get(missing), None);
         }
-        assert_eq!(dense.duplicates(), 0);
-        assert_eq!(ReferenceIndex::new(vec![(3, 0), (3, 1)]).duplicates(), 1);
-        assert_eq!(
-            ReferenceIndex::new(vec![(3, 0), (3_000_000_000, 1), (3_000_000_000, 2)]).duplicates(),
-            1
-        );
     }
 }

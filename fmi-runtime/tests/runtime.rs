@@ -2,7 +2,7 @@
 
 use fmi_runtime::model_description::DefaultExperiment;
 use fmi_runtime::types::Status;
-use fmi_runtime::{boolean, integer, real, FmiError, FmuModel, Instance, Logger, MachineState, Variables};
+use fmi_runtime::{boolean, integer, real, Api, FmiError, FmuModel, Instance, Logger, MachineState, Variables};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, thiserror::Error)]
@@ -60,11 +60,11 @@ impl FmuModel for Toy {
                 .range(0.0, 1e6),
         );
         v.add(
-            integer("mode", 1, |m: &Self| m.mode)
+            integer("mode", 5, |m: &Self| m.mode)
                 .parameter(|m: &mut Self, x| m.mode = x)
                 .range(0.0, 3.0),
         );
-        v.add(boolean("enabled", 1, |m: &Self| m.enabled).parameter(|m: &mut Self, x| m.enabled = x));
+        v.add(boolean("enabled", 6, |m: &Self| m.enabled).parameter(|m: &mut Self, x| m.enabled = x));
     }
 
     fn exit_initialization(&mut self, _start_time: f64) -> Result<(), ToyError> {
@@ -90,6 +90,7 @@ fn guid() -> String {
 
 fn fresh() -> Instance<Toy> {
     Instance::<Toy>::new(
+        Api::Fmi2,
         "toy instance",
         &guid(),
         None,
@@ -115,6 +116,7 @@ fn x_of(i: &Instance<Toy>) -> f64 {
 #[test]
 fn wrong_guid_is_refused() {
     let r = Instance::<Toy>::new(
+        Api::Fmi2,
         "t",
         "{00000000-0000-0000-0000-000000000000}",
         None,
@@ -158,7 +160,7 @@ fn bad_values_are_refused_and_nothing_is_stored() {
         matches!(i.set(&[2], &[1.0]), Err(FmiError::NotSettable { .. })),
         "an output"
     );
-    assert!(matches!(i.set(&[1], &[4]), Err(FmiError::OutOfRange { .. })));
+    assert!(matches!(i.set(&[5], &[4]), Err(FmiError::OutOfRange { .. })));
     assert!(matches!(i.set(&[3], &[1]), Err(FmiError::UnknownValueReference { .. })));
     let mut g = [0.0];
     i.get(&[3], &mut g).unwrap();
@@ -172,7 +174,7 @@ fn bad_values_are_refused_and_nothing_is_stored() {
 fn fixed_parameters_are_refused_after_initialization_but_inputs_and_tunables_are_not() {
     let mut i = initialized();
     assert!(matches!(i.set(&[3], &[2.0]), Err(FmiError::NotSettable { .. })));
-    assert!(matches!(i.set(&[1], &[false]), Err(FmiError::NotSettable { .. })));
+    assert!(matches!(i.set(&[6], &[false]), Err(FmiError::NotSettable { .. })));
     i.set(&[1, 4], &[1.0, 50.0]).unwrap();
     assert_eq!(i.state(), MachineState::StepComplete);
 }
@@ -299,4 +301,92 @@ fn model_description_is_consistent() {
     assert!(xml.contains(r#"name="gain""#));
     assert!(xml.contains(&guid()));
     assert!(!xml.contains("NaN"));
+}
+
+fn fresh_fmi3() -> Instance<Toy> {
+    let token = Instance::<Toy>::expected_token(Api::Fmi3).expect("the toy's token");
+    Instance::<Toy>::new(
+        Api::Fmi3,
+        "toy 3",
+        &token,
+        None,
+        Logger::new_fmi3(None, std::ptr::null_mut(), "toy 3", false),
+    )
+    .expect("token matches")
+}
+
+#[test]
+fn each_version_answers_to_its_own_token_only() {
+    let token = Instance::<Toy>::expected_token(Api::Fmi3).unwrap();
+    assert_ne!(token, guid(), "the FMI 3.0 token is derived from the FMI 3.0 document");
+    let logger = || Logger::new_fmi3(None, std::ptr::null_mut(), "t", false);
+    let refused = Instance::<Toy>::new(Api::Fmi3, "t", &guid(), None, logger());
+    let message = refused.err().expect("the FMI 2.0 GUID is not an FMI 3.0 token");
+    assert!(message.starts_with("fmi3InstantiateCoSimulation: instantiationToken"), "{message}");
+    assert!(Instance::<Toy>::new(Api::Fmi3, "t", &token, None, logger()).is_ok());
+}
+
+#[test]
+fn fmi3_time_is_value_reference_zero_and_cannot_be_set() {
+    let mut i = fresh_fmi3();
+    i.enter_initialization_mode_with(None, 2.5, Some(10.0)).unwrap();
+    let mut t = [f64::NAN];
+    i.get(&[0], &mut t).unwrap();
+    assert_eq!(t[0], 2.5);
+    i.exit_initialization_mode().unwrap();
+    i.do_step(2.5, 0.25).unwrap();
+    i.get(&[0], &mut t).unwrap();
+    assert_eq!(t[0], 2.75);
+    let refused = i.set(&[0], &[1.0]).unwrap_err().to_string();
+    assert!(refused.contains("fmi3SetFloat64") && refused.contains("`time`"), "{refused}");
+    // FMI 2.0 has no such variable: vr 0 is simply unknown there.
+    let mut fmi2 = initialized();
+    let unknown = fmi2.get(&[0], &mut t).unwrap_err().to_string();
+    assert!(unknown.contains("unknown Real value reference 0"), "{unknown}");
+    assert!(fmi2.set(&[0], &[1.0]).is_err());
+}
+
+#[test]
+fn fmi3_enter_initialization_refuses_a_bad_experiment_as_a_whole() {
+    let mut i = fresh_fmi3();
+    let e = i.enter_initialization_mode_with(None, 1.0, Some(0.5)).unwrap_err().to_string();
+    assert!(e.starts_with("fmi3EnterInitializationMode: stopTime = 0.5 is before startTime = 1"), "{e}");
+    assert_eq!(i.state(), MachineState::Instantiated);
+    i.enter_initialization_mode_with(Some(1e-6), 1.0, None).unwrap();
+    assert_eq!(i.state(), MachineState::InitializationMode);
+    assert!(i.enter_initialization_mode_with(None, 0.0, None).is_err(), "only from Instantiated");
+}
+
+#[test]
+fn messages_name_the_calls_types_and_states_of_the_instance_version() {
+    let mut i = fresh_fmi3();
+    let e = i.do_step(0.0, 0.1).unwrap_err().to_string();
+    assert_eq!(e, "fmi3DoStep: illegal call sequence, not allowed in state Instantiated");
+    i.enter_initialization_mode_with(None, 0.0, None).unwrap();
+    i.exit_initialization_mode().unwrap();
+    let e = i.enter_initialization_mode_with(None, 0.0, None).unwrap_err().to_string();
+    assert_eq!(e, "fmi3EnterInitializationMode: illegal call sequence, not allowed in state Step Mode");
+    let mut n = [0];
+    let e = i.get(&[99], &mut n).unwrap_err().to_string();
+    assert_eq!(e, "fmi3GetInt32: unknown Int32 value reference 99");
+    i.do_step(0.0, 1.0).unwrap();
+    let e = i.do_step(1.0, 1e-300).unwrap_err().to_string();
+    assert!(e.contains("h = 1e-300"), "{e}");
+    assert!(e.len() < 200, "times print compactly: {e}");
+
+    let mut i = initialized();
+    let e = i.do_step(0.0, -1.0).unwrap_err().to_string();
+    assert_eq!(e, "fmi2DoStep: communicationStepSize = -1 at t = 0; it must be a positive finite number");
+    let e = i.set(&[1], &[f64::NAN]).unwrap_err().to_string();
+    assert_eq!(e, "fmi2SetReal: `u` = NaN is not a finite number");
+}
+
+#[test]
+fn fmu_states_do_not_cross_versions() {
+    let mut two = initialized();
+    let saved = two.get_fmu_state(0).unwrap();
+    let bytes = two.serialize_fmu_state("fmi2SerializeFMUstate", saved).unwrap();
+    let mut three = fresh_fmi3();
+    let e = three.deserialize_fmu_state(&bytes, 0).unwrap_err().to_string();
+    assert!(e.starts_with("fmi3DeserializeFMUState: state of GUID"), "{e}");
 }

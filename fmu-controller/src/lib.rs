@@ -6,7 +6,7 @@ use cfabc_control::{
     ChannelGains, ChannelOutputs, ControlError, Controller, ControllerParams, Measurements, Mode, ReferenceMode,
     CHANNEL_NAMES,
 };
-use fmi_runtime::model_description::DefaultExperiment;
+use fmi_runtime::model_description::{DefaultExperiment, Terminal};
 use fmi_runtime::{boolean, integer, real, FmuModel, Variables};
 use serde::{Deserialize, Serialize};
 
@@ -98,6 +98,67 @@ fn gain_field<'a>(g: &'a mut ChannelGains, field: &str) -> Option<&'a mut f64> {
 }
 
 type ChannelRead = fn(&ChannelOutputs) -> f64;
+type MeasurementField = fn(&mut Measurements) -> &mut f64;
+
+/// The FMI 3.0 terminal names, the same in the plant.
+pub const MEASUREMENT_TERMINAL: &str = "measurements";
+pub const ACTUATOR_TERMINAL: &str = "actuatorForces";
+
+/// The measured body motion: name, value reference, unit, display unit, meaning and field.
+/// The variable table and the measurement terminal both read this list.
+fn body_measurements() -> [Row<MeasurementField>; 6] {
+    [
+        (
+            "body.z",
+            1,
+            "m",
+            Some("mm"),
+            "Measured body heave from the nominal static equilibrium, up positive",
+            |m| &mut m.z,
+        ),
+        ("body.vz", 2, "m/s", None, "Measured body heave velocity", |m| &mut m.vz),
+        (
+            "body.pitch",
+            3,
+            "rad",
+            Some("deg"),
+            "Measured body pitch, positive lowers the front",
+            |m| &mut m.pitch,
+        ),
+        (
+            "body.pitchRate",
+            4,
+            "rad/s",
+            Some("deg/s"),
+            "Measured body pitch rate",
+            |m| &mut m.pitch_rate,
+        ),
+        (
+            "body.roll",
+            5,
+            "rad",
+            Some("deg"),
+            "Measured body roll, positive raises the left side",
+            |m| &mut m.roll,
+        ),
+        (
+            "body.rollRate",
+            6,
+            "rad/s",
+            Some("deg/s"),
+            "Measured body roll rate",
+            |m| &mut m.roll_rate,
+        ),
+    ]
+}
+
+fn deflection_name(station: usize) -> String {
+    format!("suspension[{}].deflection", station + 1)
+}
+
+fn actuator_force_name(station: usize) -> String {
+    format!("actuator[{}].force", station + 1)
+}
 
 /// A row of a table of similar variables: name, value reference, unit, display unit,
 /// meaning and accessor.
@@ -131,51 +192,7 @@ impl FmuModel for ControllerFmu {
     }
 
     fn variables(v: &mut Variables<Self>) {
-        type MeasurementField = fn(&mut Measurements) -> &mut f64;
-        let body: [Row<MeasurementField>; 6] = [
-            (
-                "body.z",
-                1,
-                "m",
-                Some("mm"),
-                "Measured body heave from the nominal static equilibrium, up positive",
-                |m| &mut m.z,
-            ),
-            ("body.vz", 2, "m/s", None, "Measured body heave velocity", |m| &mut m.vz),
-            (
-                "body.pitch",
-                3,
-                "rad",
-                Some("deg"),
-                "Measured body pitch, positive lowers the front",
-                |m| &mut m.pitch,
-            ),
-            (
-                "body.pitchRate",
-                4,
-                "rad/s",
-                Some("deg/s"),
-                "Measured body pitch rate",
-                |m| &mut m.pitch_rate,
-            ),
-            (
-                "body.roll",
-                5,
-                "rad",
-                Some("deg"),
-                "Measured body roll, positive raises the left side",
-                |m| &mut m.roll,
-            ),
-            (
-                "body.rollRate",
-                6,
-                "rad/s",
-                Some("deg/s"),
-                "Measured body roll rate",
-                |m| &mut m.roll_rate,
-            ),
-        ];
-        for (name, vr, unit, display, meaning, field) in body {
+        for (name, vr, unit, display, meaning, field) in body_measurements() {
             v.add(
                 real(name, vr, move |m: &Self| *field(&mut m.measurements.clone()))
                     .input(move |m: &mut Self, x| *field(&mut m.measurements) = x)
@@ -186,11 +203,9 @@ impl FmuModel for ControllerFmu {
         }
         for (i, station) in STATION_NAMES.iter().enumerate() {
             v.add(
-                real(
-                    format!("suspension[{}].deflection", i + 1),
-                    7 + i as u32,
-                    move |m: &Self| m.measurements.deflection[i],
-                )
+                real(deflection_name(i), 7 + i as u32, move |m: &Self| {
+                    m.measurements.deflection[i]
+                })
                 .input(move |m: &mut Self, x| m.measurements.deflection[i] = x)
                 .unit("m")
                 .display_unit("mm")
@@ -226,7 +241,7 @@ impl FmuModel for ControllerFmu {
 
         for (i, station) in STATION_NAMES.iter().enumerate() {
             v.add(
-                real(format!("actuator[{}].force", i + 1), 101 + i as u32, move |m: &Self| m.controller.outputs().force[i])
+                real(actuator_force_name(i), 101 + i as u32, move |m: &Self| m.controller.outputs().force[i])
                     .output()
                     .unit("N")
                     .display_unit("kN")
@@ -244,9 +259,11 @@ impl FmuModel for ControllerFmu {
                 .describe(format!("Actuator force before the rating clip, {} station", station)),
             );
             v.add(
+                // Booleans and Integers have numbers no Real uses: value references are
+                // unique across all types, as FMI 3.0 demands (121.. beside 101.. and 111..).
                 boolean(
                     format!("actuator[{}].saturated", i + 1),
-                    11 + i as u32,
+                    121 + i as u32,
                     move |m: &Self| m.controller.outputs().actuator_saturated[i],
                 )
                 .output()
@@ -301,7 +318,8 @@ impl FmuModel for ControllerFmu {
                 );
             }
             v.add(
-                boolean(format!("{channel}.saturated"), 21 + c as u32, move |m: &Self| {
+                // After the channel's nine Reals.
+                boolean(format!("{channel}.saturated"), base + 9, move |m: &Self| {
                     m.controller.outputs().channels[c].saturated
                 })
                 .output()
@@ -312,7 +330,7 @@ impl FmuModel for ControllerFmu {
         }
 
         v.add(
-            integer("mode", 1, |m: &Self| m.params.mode as i32)
+            integer("mode", 1090, |m: &Self| m.params.mode as i32)
                 .parameter(|m: &mut Self, x| {
                     if let Ok(mode) = Mode::try_from(x) {
                         m.params.mode = mode;
@@ -322,7 +340,7 @@ impl FmuModel for ControllerFmu {
                 .describe("Control law: 0 passive (zero force), 1 CBC (conventional backstepping), 2 CFABC, 3 CFABC with the LESO estimate in place of the network"),
         );
         v.add(
-            integer("reference.mode", 2, |m: &Self| m.params.reference_mode as i32)
+            integer("reference.mode", 1004, |m: &Self| m.params.reference_mode as i32)
                 .parameter(|m: &mut Self, x| {
                     if let Ok(mode) = ReferenceMode::try_from(x) {
                         m.params.reference_mode = mode;
@@ -338,7 +356,7 @@ impl FmuModel for ControllerFmu {
                 .describe("Cut-off of the critically damped second-order terrain reference filter"),
         );
         v.add(
-            boolean("cancelNominal", 1, |m: &Self| m.params.cancel_nominal)
+            boolean("cancelNominal", 1091, |m: &Self| m.params.cancel_nominal)
                 .parameter(|m: &mut Self, x| m.params.cancel_nominal = x)
                 .describe("If true, the control law cancels the nominal linear dynamics f_q; if false (as printed in the paper) the network learns them too"),
         );
@@ -414,7 +432,7 @@ impl FmuModel for ControllerFmu {
             }
         }
         v.add(
-            integer("rbf.nodesPerAxis", 3, |m: &Self| m.params.rbf.nodes_per_axis as i32)
+            integer("rbf.nodesPerAxis", 1052, |m: &Self| m.params.rbf.nodes_per_axis as i32)
                 .parameter(|m: &mut Self, x| m.params.rbf.nodes_per_axis = x.max(0) as u32)
                 .range(1.0, 64.0)
                 .describe("RBF nodes per input axis (the network has this squared per channel), centres evenly in [-rbf.span, rbf.span]"),
@@ -452,6 +470,26 @@ impl FmuModel for ControllerFmu {
         );
     }
 
+    /// The measurement bus (plant outputs this controller reads) and the actuator forces
+    /// (its outputs), as FMI 3.0 plug terminals whose member names are the variable
+    /// names, so that an importer can connect plant and controller by terminal as well as
+    /// by equal names.
+    fn terminals() -> Vec<Terminal> {
+        let body = body_measurements().into_iter().map(|(name, ..)| name.to_string());
+        vec![
+            Terminal::plug(
+                MEASUREMENT_TERMINAL,
+                "Measurement bus: body heave, pitch and roll with their rates, and each suspension deflection",
+                body.chain((0..STATION_NAMES.len()).map(deflection_name)),
+            ),
+            Terminal::plug(
+                ACTUATOR_TERMINAL,
+                "Actuator force at each station",
+                (0..STATION_NAMES.len()).map(actuator_force_name),
+            ),
+        ]
+    }
+
     fn refresh(&mut self, _start_time: f64) -> Result<(), ControlError> {
         self.controller = Controller::new(self.params.clone())?;
         Ok(())
@@ -476,3 +514,4 @@ impl FmuModel for ControllerFmu {
 }
 
 fmi_runtime::export_fmi2!(ControllerFmu);
+fmi_runtime::export_fmi3!(ControllerFmu);

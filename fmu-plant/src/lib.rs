@@ -2,7 +2,7 @@
 //! FMI 2.0 Co-Simulation FMU. This file is the variable table and the glue between the
 //! runtime and the model; neither physics nor FMI rules live here.
 
-use fmi_runtime::model_description::DefaultExperiment;
+use fmi_runtime::model_description::{DefaultExperiment, Terminal};
 use fmi_runtime::{integer, real, FmuModel, Variables};
 use serde::{Deserialize, Serialize};
 use vehicle_model::{names, Plant, PlantError, PlantOutputs, PlantParams, RoadPoint, RoadSource};
@@ -20,11 +20,113 @@ pub struct PlantFmu {
 
 const STATIONS: usize = 4;
 
+/// The FMI 3.0 terminal names, the same in the controller.
+pub const MEASUREMENT_TERMINAL: &str = "measurements";
+pub const ACTUATOR_TERMINAL: &str = "actuatorForces";
+
 /// A row of a table of similar variables: name, value reference, unit, display unit,
 /// meaning and accessor.
 type Row<A> = (&'static str, u32, &'static str, Option<&'static str>, &'static str, A);
 type BodyOutput = fn(&PlantOutputs) -> f64;
 const STATION_NAMES: [&str; STATIONS] = ["front right", "front left", "rear right", "rear left"];
+
+/// Whether a body output is on the measurement bus to the controller (interface.md); the
+/// accelerations are for studies only.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Bus {
+    Measured,
+    Study,
+}
+
+/// The body outputs: name, value reference, unit, display unit, bus, meaning and accessor.
+/// The variable table and the measurement terminal both read this list.
+fn body_outputs() -> [(
+    &'static str,
+    u32,
+    &'static str,
+    Option<&'static str>,
+    Bus,
+    &'static str,
+    BodyOutput,
+); 9] {
+    [
+        (
+            "body.z",
+            100,
+            "m",
+            Some("mm"),
+            Bus::Measured,
+            "Body heave from the nominal static equilibrium, up positive",
+            |o| o.body_z,
+        ),
+        ("body.vz", 101, "m/s", None, Bus::Measured, "Body heave velocity", |o| {
+            o.body_vz
+        }),
+        (
+            "body.az",
+            102,
+            "m/s2",
+            None,
+            Bus::Study,
+            "Body vertical acceleration",
+            |o| o.body_az,
+        ),
+        (
+            "body.pitch",
+            103,
+            "rad",
+            Some("deg"),
+            Bus::Measured,
+            "Body pitch, positive lowers the front",
+            |o| o.pitch,
+        ),
+        (
+            "body.pitchRate",
+            104,
+            "rad/s",
+            Some("deg/s"),
+            Bus::Measured,
+            "Body pitch rate",
+            |o| o.pitch_rate,
+        ),
+        (
+            "body.pitchAcc",
+            105,
+            "rad/s2",
+            None,
+            Bus::Study,
+            "Body pitch acceleration",
+            |o| o.pitch_acc,
+        ),
+        (
+            "body.roll",
+            106,
+            "rad",
+            Some("deg"),
+            Bus::Measured,
+            "Body roll, positive raises the left side",
+            |o| o.roll,
+        ),
+        (
+            "body.rollRate",
+            107,
+            "rad/s",
+            Some("deg/s"),
+            Bus::Measured,
+            "Body roll rate",
+            |o| o.roll_rate,
+        ),
+        (
+            "body.rollAcc",
+            108,
+            "rad/s2",
+            None,
+            Bus::Study,
+            "Body roll acceleration",
+            |o| o.roll_acc,
+        ),
+    ]
+}
 
 impl PlantFmu {
     pub fn params(&self) -> &PlantParams {
@@ -104,49 +206,7 @@ impl FmuModel for PlantFmu {
             );
         }
 
-        let body: [Row<BodyOutput>; 9] = [
-            (
-                "body.z",
-                100,
-                "m",
-                Some("mm"),
-                "Body heave from the nominal static equilibrium, up positive",
-                |o| o.body_z,
-            ),
-            ("body.vz", 101, "m/s", None, "Body heave velocity", |o| o.body_vz),
-            ("body.az", 102, "m/s2", None, "Body vertical acceleration", |o| {
-                o.body_az
-            }),
-            (
-                "body.pitch",
-                103,
-                "rad",
-                Some("deg"),
-                "Body pitch, positive lowers the front",
-                |o| o.pitch,
-            ),
-            ("body.pitchRate", 104, "rad/s", Some("deg/s"), "Body pitch rate", |o| {
-                o.pitch_rate
-            }),
-            ("body.pitchAcc", 105, "rad/s2", None, "Body pitch acceleration", |o| {
-                o.pitch_acc
-            }),
-            (
-                "body.roll",
-                106,
-                "rad",
-                Some("deg"),
-                "Body roll, positive raises the left side",
-                |o| o.roll,
-            ),
-            ("body.rollRate", 107, "rad/s", Some("deg/s"), "Body roll rate", |o| {
-                o.roll_rate
-            }),
-            ("body.rollAcc", 108, "rad/s2", None, "Body roll acceleration", |o| {
-                o.roll_acc
-            }),
-        ];
-        for (name, vr, unit, display, meaning, read) in body {
+        for (name, vr, unit, display, _, meaning, read) in body_outputs() {
             v.add(
                 real(name, vr, move |m: &Self| read(&m.outputs))
                     .output()
@@ -157,9 +217,19 @@ impl FmuModel for PlantFmu {
         }
 
         type StationOutput = fn(&PlantOutputs, usize) -> f64;
-        let per_station: [Row<StationOutput>; 8] = [
+        // The name of station i (0-based) comes from a function; the deflection's is
+        // `names::deflection`, which the measurement terminal uses too.
+        type StationRow = (
+            fn(usize) -> String,
+            u32,
+            &'static str,
+            Option<&'static str>,
+            &'static str,
+            StationOutput,
+        );
+        let per_station: [StationRow; 8] = [
             (
-                "suspension[{}].deflection",
+                names::deflection,
                 110,
                 "m",
                 Some("mm"),
@@ -167,7 +237,7 @@ impl FmuModel for PlantFmu {
                 |o, i| o.deflection[i],
             ),
             (
-                "suspension[{}].velocity",
+                |i| format!("suspension[{}].velocity", i + 1),
                 120,
                 "m/s",
                 None,
@@ -175,7 +245,7 @@ impl FmuModel for PlantFmu {
                 |o, i| o.deflection_rate[i],
             ),
             (
-                "suspension[{}].force",
+                |i| format!("suspension[{}].force", i + 1),
                 130,
                 "N",
                 Some("kN"),
@@ -183,16 +253,23 @@ impl FmuModel for PlantFmu {
                 |o, i| o.suspension_force[i],
             ),
             (
-                "wheel[{}].z",
+                |i| format!("wheel[{}].z", i + 1),
                 140,
                 "m",
                 Some("mm"),
                 "Wheel (unsprung mass) displacement from the nominal static equilibrium",
                 |o, i| o.wheel_z[i],
             ),
-            ("wheel[{}].vz", 150, "m/s", None, "Wheel velocity", |o, i| o.wheel_vz[i]),
             (
-                "tire[{}].force",
+                |i| format!("wheel[{}].vz", i + 1),
+                150,
+                "m/s",
+                None,
+                "Wheel velocity",
+                |o, i| o.wheel_vz[i],
+            ),
+            (
+                |i| format!("tire[{}].force", i + 1),
                 160,
                 "N",
                 Some("kN"),
@@ -200,7 +277,7 @@ impl FmuModel for PlantFmu {
                 |o, i| o.tire_force[i],
             ),
             (
-                "road[{}].z",
+                |i| format!("road[{}].z", i + 1),
                 170,
                 "m",
                 Some("mm"),
@@ -208,7 +285,7 @@ impl FmuModel for PlantFmu {
                 |o, i| o.road[i].z,
             ),
             (
-                "road[{}].vz",
+                |i| format!("road[{}].vz", i + 1),
                 180,
                 "m/s",
                 None,
@@ -216,10 +293,9 @@ impl FmuModel for PlantFmu {
                 |o, i| o.road[i].vz,
             ),
         ];
-        for (pattern, base, unit, display, meaning, read) in per_station {
+        for (name, base, unit, display, meaning, read) in per_station {
             for (i, station) in STATION_NAMES.iter().enumerate() {
-                let name = pattern.replace("{}", &(i + 1).to_string());
-                let mut b = real(name, base + 1 + i as u32, move |m: &Self| read(&m.outputs, i))
+                let mut b = real(name(i), base + 1 + i as u32, move |m: &Self| read(&m.outputs, i))
                     .output()
                     .unit(unit)
                     .describe(format!("{meaning}, {} station", station));
@@ -422,8 +498,10 @@ impl FmuModel for PlantFmu {
             station_parameter!(i, base + 9, cw, "N.s/m", "Tyre damping");
         }
 
+        // The Integers continue the road block (1300..): value references are unique across
+        // all types, as FMI 3.0 demands, so both versions share one numbering.
         v.add(
-            integer(names::ROAD_SOURCE, 1, |m: &Self| m.params.road.source.to_fmi())
+            integer(names::ROAD_SOURCE, 1310, |m: &Self| m.params.road.source.to_fmi())
                 .parameter(|m: &mut Self, x| {
                     m.params.road.source = if x == 1 { RoadSource::External } else { RoadSource::Generator }
                 })
@@ -431,10 +509,33 @@ impl FmuModel for PlantFmu {
                 .describe("Road source: 0 = built-in ISO 8608 generator, 1 = external inputs roadInput[i].z and roadInput[i].vz"),
         );
         v.add(
-            integer(names::ROAD_SEED, 2, |m: &Self| m.params.road.seed as i32)
+            integer(names::ROAD_SEED, 1311, |m: &Self| m.params.road.seed as i32)
                 .parameter(|m: &mut Self, x| m.params.road.seed = x as u32 as u64)
                 .describe("Seed of the road generator: the same seed gives the same road bit for bit"),
         );
+    }
+
+    /// The measurement bus (plant outputs the controller reads) and the actuator forces
+    /// (controller outputs the plant reads), as FMI 3.0 plug terminals whose member names
+    /// are the variable names, so that an importer can connect plant and controller by
+    /// terminal as well as by equal names.
+    fn terminals() -> Vec<Terminal> {
+        let body = body_outputs()
+            .into_iter()
+            .filter(|&(_, _, _, _, bus, _, _)| bus == Bus::Measured)
+            .map(|(name, ..)| name.to_string());
+        vec![
+            Terminal::plug(
+                MEASUREMENT_TERMINAL,
+                "Measurement bus: body heave, pitch and roll with their rates, and each suspension deflection",
+                body.chain((0..STATIONS).map(names::deflection)),
+            ),
+            Terminal::plug(
+                ACTUATOR_TERMINAL,
+                "Actuator force at each station",
+                (0..STATIONS).map(names::actuator_force),
+            ),
+        ]
     }
 
     fn refresh(&mut self, start_time: f64) -> Result<(), PlantError> {
@@ -479,3 +580,4 @@ impl FmuModel for PlantFmu {
 }
 
 fmi_runtime::export_fmi2!(PlantFmu);
+fmi_runtime::export_fmi3!(PlantFmu);

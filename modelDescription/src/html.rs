@@ -1,7 +1,7 @@
 //! `documentation/index.html`: every variable with its unit, causality, start value and meaning.
 
 use crate::xml::format_real;
-use crate::{ModelDescription, VariableType};
+use crate::{FmiVersion, ModelDescription, VariableType, TIME_VALUE_REFERENCE};
 
 fn escape(text: &str) -> String {
     text.replace('&', "&amp;")
@@ -10,12 +10,24 @@ fn escape(text: &str) -> String {
         .replace('"', "&quot;")
 }
 
-/// A self-contained HTML page describing the model. `overview` is trusted HTML written by
-/// the FMU's authors (the model's equations and assumptions).
+/// A self-contained HTML page describing the FMI 2.0 model. `overview` is trusted HTML
+/// written by the FMU's authors (the model's equations and assumptions).
 pub fn to_html(md: &ModelDescription, overview: &str) -> String {
+    to_html_for(md, overview, FmiVersion::Fmi2)
+}
+
+/// The page of [`to_html`] for the given version: its type names, its token (GUID or
+/// instantiation token) and, in FMI 3.0, the independent variable `time`.
+pub fn to_html_for(md: &ModelDescription, overview: &str, version: FmiVersion) -> String {
     let mut rows = String::new();
+    if version == FmiVersion::Fmi3 {
+        rows.push_str(&format!(
+            "<tr><td><code>time</code></td><td>{TIME_VALUE_REFERENCE}</td><td>Float64</td><td>independent</td><td>continuous</td><td></td><td></td><td>Simulation time</td></tr>\n"
+        ));
+    }
     for v in &md.variables {
-        let (type_name, unit, start, range) = match &v.value_type {
+        let type_name = v.value_type.type_name_in(version);
+        let (unit, start, range) = match &v.value_type {
             VariableType::Real {
                 unit,
                 min,
@@ -36,22 +48,16 @@ pub fn to_html(md: &ModelDescription, overview: &str) -> String {
                         b.map(format_real).unwrap_or_else(|| "inf".into())
                     ),
                 };
-                ("Real", unit, start.map(format_real).unwrap_or_default(), range)
+                (unit, start.map(format_real).unwrap_or_default(), range)
             }
             VariableType::Integer { min, max, start } => {
                 let range = match (min, max) {
                     (Some(a), Some(b)) => format!("[{a}, {b}]"),
                     _ => String::new(),
                 };
-                (
-                    "Integer",
-                    String::new(),
-                    start.map(|s| s.to_string()).unwrap_or_default(),
-                    range,
-                )
+                (String::new(), start.map(|s| s.to_string()).unwrap_or_default(), range)
             }
             VariableType::Boolean { start } => (
-                "Boolean",
                 String::new(),
                 start.map(|s| s.to_string()).unwrap_or_default(),
                 String::new(),
@@ -69,6 +75,10 @@ pub fn to_html(md: &ModelDescription, overview: &str) -> String {
             escape(format!("{} {}", v.description, range).trim()),
         ));
     }
+    let (token_name, token) = match version {
+        FmiVersion::Fmi2 => ("GUID", md.guid()),
+        FmiVersion::Fmi3 => ("instantiation token", md.instantiation_token()),
+    };
     let de = &md.default_experiment;
     format!(
         r#"<!DOCTYPE html>
@@ -87,7 +97,7 @@ code {{ white-space: nowrap; }}
 <body>
 <h1>{name}</h1>
 <p>{description}</p>
-<p>FMI 2.0 Co-Simulation, model identifier <code>{identifier}</code>, GUID <code>{guid}</code>.
+<p>FMI {version} Co-Simulation, model identifier <code>{identifier}</code>, {token_name} <code>{guid}</code>.
 Default experiment: {start} s to {stop} s, communication step {step} s.</p>
 {overview}
 <h2>Variables</h2>
@@ -100,11 +110,36 @@ Default experiment: {start} s to {stop} s, communication step {step} s.</p>
         name = escape(&md.model_name),
         description = escape(&md.description),
         identifier = escape(&md.model_identifier),
-        guid = escape(&md.guid().unwrap_or_default()),
+        version = version.as_str(),
+        token_name = token_name,
+        guid = escape(&token.unwrap_or_default()),
         start = format_real(de.start_time),
         stop = format_real(de.stop_time),
         step = format_real(de.step_size),
         overview = overview,
         rows = rows,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{to_html, to_html_for};
+    use crate::tests::sample;
+    use crate::FmiVersion;
+
+    #[test]
+    fn each_version_names_itself_its_token_and_its_type_names() {
+        let md = sample();
+        let v2 = to_html(&md, "");
+        assert!(v2.contains("FMI 2.0 Co-Simulation") && v2.contains(&md.guid().unwrap()));
+        assert!(v2.contains("<td>Integer</td>") && !v2.contains("<code>time</code>"));
+        let v3 = to_html_for(&md, "", FmiVersion::Fmi3);
+        assert!(v3.contains("FMI 3.0 Co-Simulation"), "{v3}");
+        assert!(v3.contains(&format!(
+            "instantiation token <code>{}</code>",
+            md.instantiation_token().unwrap()
+        )));
+        assert!(v3.contains("<td>Int32</td>") && v3.contains("<td>Float64</td>") && !v3.contains("<td>Real</td>"));
+        assert!(v3.contains("<tr><td><code>time</code></td><td>0</td>"), "{v3}");
+    }
 }

@@ -1,20 +1,45 @@
-//! A typed FMI 2.0 Co-Simulation model description and its writer.
+//! A typed FMI Co-Simulation model description and its writers, for FMI 2.0 and 3.0.
 //!
-//! The writer emits the elements in the order the FMI 2.0 XSD demands and
-//! never writes an empty list element; fmi-schema's own writer breaks both
-//! rules, which is why this crate exists. The GUID is a hash of the document
-//! itself, so the XML and the binary built from the same variable table
+//! The writers emit the elements in the order the XSD of each version demands and never
+//! write an empty list element; fmi-schema's own writer breaks both rules, which is why
+//! this crate exists. The FMI 2.0 GUID and the FMI 3.0 instantiation token are hashes of
+//! the document itself, so the XML and the binary built from the same variable table
 //! cannot drift apart.
 
 mod html;
+mod terminals;
 mod units;
 mod xml;
+mod xml3;
 
-pub use html::to_html;
+pub use html::{to_html, to_html_for};
+pub use terminals::{MatchingRule, Terminal, TerminalMember};
 pub use units::{unit_definition, BaseUnit, DisplayUnit, UnitDefinition};
 
 use sha2::{Digest, Sha256};
+use std::collections::HashMap;
 use thiserror::Error;
+
+/// The value reference FMI 3.0 descriptions give the independent variable `time`; no
+/// variable of a table may use it, so that one numbering serves both versions.
+pub const TIME_VALUE_REFERENCE: u32 = 0;
+
+/// The FMI version a document is written for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FmiVersion {
+    Fmi2,
+    Fmi3,
+}
+
+impl FmiVersion {
+    /// As in the `fmiVersion` attribute.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FmiVersion::Fmi2 => "2.0",
+            FmiVersion::Fmi3 => "3.0",
+        }
+    }
+}
 
 #[derive(Debug, Error)]
 pub enum DescriptionError {
@@ -24,10 +49,18 @@ pub enum DescriptionError {
     Io(#[from] std::io::Error),
     #[error("variable `{name}`: {reason}")]
     InvalidVariable { name: String, reason: String },
+    #[error("value reference {value_reference} is used by both `{first}` and `{second}`")]
+    DuplicateValueReference {
+        value_reference: u32,
+        first: String,
+        second: String,
+    },
     #[error("unit `{unit}` of variable `{name}` has no definition")]
     UnknownUnit { name: String, unit: String },
     #[error("output `{output}` depends on `{dependency}`, which is not a variable")]
     UnknownDependency { output: String, dependency: String },
+    #[error("terminal `{terminal}`: {reason}")]
+    InvalidTerminal { terminal: String, reason: String },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -120,6 +153,24 @@ impl VariableType {
         }
     }
 
+    /// The element name in FMI 3.0, which names the C type: an FMI 2.0 Real is an
+    /// fmi3Float64 and an Integer an fmi3Int32 (the same 32-bit int).
+    pub fn fmi3_type_name(&self) -> &'static str {
+        match self {
+            VariableType::Real { .. } => "Float64",
+            VariableType::Integer { .. } => "Int32",
+            VariableType::Boolean { .. } => "Boolean",
+        }
+    }
+
+    /// The element name in the given version.
+    pub fn type_name_in(&self, version: FmiVersion) -> &'static str {
+        match version {
+            FmiVersion::Fmi2 => self.type_name(),
+            FmiVersion::Fmi3 => self.fmi3_type_name(),
+        }
+    }
+
     fn has_start(&self) -> bool {
         match self {
             VariableType::Real { start, .. } => start.is_some(),
@@ -153,7 +204,9 @@ pub struct DefaultExperiment {
     pub step_size: f64,
 }
 
-/// The Co-Simulation capability flags that this project's FMUs declare.
+/// The Co-Simulation capability flags that this project's FMUs declare. The first group
+/// is written in both versions (under the FMI 3.0 spelling where it differs), the last
+/// group only in FMI 3.0.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CoSimulationCapabilities {
     pub can_handle_variable_communication_step_size: bool,
@@ -165,6 +218,14 @@ pub struct CoSimulationCapabilities {
     pub can_get_and_set_fmu_state: bool,
     pub can_serialize_fmu_state: bool,
     pub provides_directional_derivative: bool,
+    pub provides_adjoint_derivatives: bool,
+    /// FMI 3.0: whether the FMU calls back with intermediate updates inside a step.
+    pub provides_intermediate_update: bool,
+    pub might_return_early_from_do_step: bool,
+    pub can_return_early_after_intermediate_update: bool,
+    /// FMI 3.0: whether the FMU supports Event Mode in Co-Simulation; without it the
+    /// master changes tunable parameters only at communication points.
+    pub has_event_mode: bool,
 }
 
 impl Default for CoSimulationCapabilities {
@@ -179,6 +240,11 @@ impl Default for CoSimulationCapabilities {
             can_get_and_set_fmu_state: true,
             can_serialize_fmu_state: true,
             provides_directional_derivative: false,
+            provides_adjoint_derivatives: false,
+            provides_intermediate_update: false,
+            might_return_early_from_do_step: false,
+            can_return_early_after_intermediate_update: false,
+            has_event_mode: false,
         }
     }
 }
@@ -207,13 +273,18 @@ pub struct ModelDescription {
     pub capabilities: CoSimulationCapabilities,
     pub default_experiment: DefaultExperiment,
     pub variables: Vec<ScalarVariable>,
+    /// FMI 3.0 terminals (terminalsAndIcons/terminalsAndIcons.xml); FMI 2.0 has none.
+    pub terminals: Vec<Terminal>,
 }
 
 impl ModelDescription {
-    /// Checks the rules of the FMI 2.0 standard that a typed struct cannot enforce.
+    /// Checks the rules of the FMI 2.0 standard that a typed struct cannot enforce, and
+    /// the one numbering both versions share: value references unique across all types
+    /// (FMI 3.0 demands it; FMI 2.0 would allow a Real and an Integer to share one) and
+    /// none equal to [`TIME_VALUE_REFERENCE`].
     pub fn check(&self) -> Result<(), DescriptionError> {
         let mut seen_names = std::collections::HashSet::new();
-        let mut seen_refs = std::collections::HashSet::new();
+        let mut seen_refs: HashMap<u32, &str> = HashMap::new();
         for v in &self.variables {
             let bad = |reason: &str| DescriptionError::InvalidVariable {
                 name: v.name.clone(),
@@ -222,8 +293,17 @@ impl ModelDescription {
             if !seen_names.insert(v.name.as_str()) {
                 return Err(bad("name used twice"));
             }
-            if !seen_refs.insert((v.value_type.type_name(), v.value_reference)) {
-                return Err(bad("value reference used twice for the same type"));
+            if v.value_reference == TIME_VALUE_REFERENCE {
+                return Err(bad(
+                    "value reference 0 is reserved for the independent variable `time` of FMI 3.0",
+                ));
+            }
+            if let Some(first) = seen_refs.insert(v.value_reference, v.name.as_str()) {
+                return Err(DescriptionError::DuplicateValueReference {
+                    value_reference: v.value_reference,
+                    first: first.to_string(),
+                    second: v.name.clone(),
+                });
             }
             if !is_structured_name(&v.name) {
                 return Err(bad("not a legal structured name"));
@@ -285,7 +365,23 @@ impl ModelDescription {
         Ok(())
     }
 
-    /// The XML document, with the GUID given by [`ModelDescription::guid`].
+    /// [`ModelDescription::check`] and the rules only FMI 3.0 has: the writer adds the
+    /// independent variable `time` itself, so no variable may take its name or causality,
+    /// and every terminal must name signals of this model.
+    pub fn check_fmi3(&self) -> Result<(), DescriptionError> {
+        self.check()?;
+        for v in &self.variables {
+            if v.name == "time" || v.causality == Causality::Independent {
+                return Err(DescriptionError::InvalidVariable {
+                    name: v.name.clone(),
+                    reason: "the FMI 3.0 description declares the independent variable `time` itself".to_string(),
+                });
+            }
+        }
+        terminals::check(self)
+    }
+
+    /// The FMI 2.0 XML document, with the GUID given by [`ModelDescription::guid`].
     pub fn to_xml(&self) -> Result<String, DescriptionError> {
         self.check()?;
         xml::write(self, &self.guid()?)
@@ -295,17 +391,33 @@ impl ModelDescription {
     /// hashed. A rebuild of the same interface keeps its GUID; any change to a name,
     /// reference, type, unit, start value or flag changes it.
     pub fn guid(&self) -> Result<String, DescriptionError> {
-        let body = xml::write(self, "")?;
-        let digest = Sha256::digest(body.as_bytes());
-        let hex: String = digest[..16].iter().map(|b| format!("{b:02x}")).collect();
-        Ok(format!(
-            "{{{}-{}-{}-{}-{}}}",
-            &hex[0..8],
-            &hex[8..12],
-            &hex[12..16],
-            &hex[16..20],
-            &hex[20..32]
-        ))
+        Ok(token_of(&xml::write(self, "")?))
+    }
+
+    /// The FMI 3.0 XML document, with the token given by
+    /// [`ModelDescription::instantiation_token`].
+    pub fn to_xml_fmi3(&self) -> Result<String, DescriptionError> {
+        self.check_fmi3()?;
+        xml3::write(self, &self.instantiation_token()?)
+    }
+
+    /// The FMI 3.0 instantiation token, derived like the GUID: the FMI 3.0 document
+    /// rendered with an empty token, hashed, in the same `{8-4-4-4-12}` form. It differs
+    /// from the GUID because the documents differ, so neither version's XML is accepted
+    /// by the other version's instantiate call.
+    pub fn instantiation_token(&self) -> Result<String, DescriptionError> {
+        Ok(token_of(&xml3::write(self, "")?))
+    }
+
+    /// terminalsAndIcons/terminalsAndIcons.xml (FMI 3.0), listing [`ModelDescription::terminals`].
+    pub fn to_terminals_and_icons_xml(&self) -> Result<String, DescriptionError> {
+        self.check_fmi3()?;
+        xml3::write_terminals_and_icons(self)
+    }
+
+    /// The variable called `name`, if any.
+    pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
+        self.variables.iter().find(|v| v.name == name)
     }
 
     /// The 1-based index of a variable in ModelVariables, as ModelStructure refers to it.
@@ -342,7 +454,22 @@ impl ModelDescription {
     }
 }
 
-/// The initial attribute in force, resolving the defaults of the FMI 2.0 table.
+/// The first 128 bits of the SHA-256 of `document` in the `{8-4-4-4-12}` form of a GUID.
+fn token_of(document: &str) -> String {
+    let digest = Sha256::digest(document.as_bytes());
+    let hex: String = digest[..16].iter().map(|b| format!("{b:02x}")).collect();
+    format!(
+        "{{{}-{}-{}-{}-{}}}",
+        &hex[0..8],
+        &hex[8..12],
+        &hex[12..16],
+        &hex[16..20],
+        &hex[20..32]
+    )
+}
+
+/// The initial attribute in force, resolving the defaults of the FMI 2.0 table (FMI 3.0
+/// has the same defaults for the combinations this crate allows).
 pub fn effective_initial(v: &ScalarVariable) -> Option<Initial> {
     if v.initial.is_some() {
         return v.initial;
@@ -435,10 +562,16 @@ pub fn is_structured_name(name: &str) -> bool {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn real(name: &str, vr: u32, causality: Causality, variability: Variability, start: Option<f64>) -> ScalarVariable {
+    pub(crate) fn real(
+        name: &str,
+        vr: u32,
+        causality: Causality,
+        variability: Variability,
+        start: Option<f64>,
+    ) -> ScalarVariable {
         ScalarVariable {
             name: name.into(),
             value_reference: vr,
@@ -458,7 +591,9 @@ mod tests {
         }
     }
 
-    fn sample() -> ModelDescription {
+    /// Three Reals, then an Integer parameter, a Boolean output and an output that depends
+    /// on the input; one terminal.
+    pub(crate) fn sample() -> ModelDescription {
         ModelDescription {
             model_name: "Sample".into(),
             model_identifier: "Sample".into(),
@@ -476,7 +611,39 @@ mod tests {
                 real("u[1]", 1, Causality::Input, Variability::Continuous, Some(0.0)),
                 real("p.gain", 2, Causality::Parameter, Variability::Fixed, Some(2.0)),
                 real("y", 3, Causality::Output, Variability::Continuous, None),
+                ScalarVariable {
+                    name: "mode".into(),
+                    value_reference: 4,
+                    description: "0 off, 1 on".into(),
+                    causality: Causality::Parameter,
+                    variability: Variability::Fixed,
+                    initial: None,
+                    value_type: VariableType::Integer {
+                        min: Some(0),
+                        max: Some(1),
+                        start: Some(1),
+                    },
+                    dependencies: vec![],
+                    initial_dependencies: vec![],
+                },
+                ScalarVariable {
+                    name: "y.saturated".into(),
+                    value_reference: 5,
+                    description: String::new(),
+                    causality: Causality::Output,
+                    variability: Variability::Discrete,
+                    initial: None,
+                    value_type: VariableType::Boolean { start: None },
+                    dependencies: vec![],
+                    initial_dependencies: vec!["p.gain".into()],
+                },
+                ScalarVariable {
+                    dependencies: vec!["u[1]".into()],
+                    initial_dependencies: vec!["u[1]".into(), "p.gain".into()],
+                    ..real("feedthrough", 6, Causality::Output, Variability::Continuous, None)
+                },
             ],
+            terminals: vec![Terminal::plug("signals", "test terminal", ["u[1]", "y"])],
         }
     }
 
@@ -541,5 +708,28 @@ mod tests {
         let mut d = sample();
         d.variables[2].dependencies = vec!["nope".into()];
         assert!(d.check().is_err(), "unknown dependency");
+    }
+
+    #[test]
+    fn value_references_are_unique_across_types_and_never_zero() {
+        let mut d = sample();
+        // The Integer takes the number of a Real: legal in FMI 2.0, not in FMI 3.0, and
+        // refused for both since one table serves both.
+        d.variables[3].value_reference = 1;
+        match d.check() {
+            Err(DescriptionError::DuplicateValueReference {
+                value_reference: 1,
+                first,
+                second,
+            }) => assert_eq!((first.as_str(), second.as_str()), ("u[1]", "mode")),
+            other => panic!("{other:?}"),
+        }
+        assert!(d.to_xml().is_err() && d.to_xml_fmi3().is_err());
+        let mut d = sample();
+        d.variables[4].value_reference = 0;
+        assert!(
+            matches!(d.check(), Err(DescriptionError::InvalidVariable { ref name, .. }) if name == "y.saturated"),
+            "vr 0 is the FMI 3.0 time"
+        );
     }
 }

@@ -12,8 +12,13 @@ pub struct BaseUnit {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DisplayUnit {
     pub name: &'static str,
-    /// value_display = factor * value_unit (no offset is needed for these units)
+    /// value_display = factor * value_unit + offset
     pub factor: f64,
+    /// Zero for every unit of this project; written only where it is not.
+    pub offset: f64,
+    /// FMI 3.0 only: value_display = 1 / (factor * value_unit + offset), for units such as
+    /// a period shown as a frequency. False for every unit of this project.
+    pub inverse: bool,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -29,32 +34,33 @@ const fn base(kg: i32, m: i32, s: i32, rad: i32) -> Option<BaseUnit> {
     Some(BaseUnit { kg, m, s, rad })
 }
 
+/// A display unit that is a plain multiple of its unit.
+const fn scaled(name: &'static str, factor: f64) -> DisplayUnit {
+    DisplayUnit {
+        name,
+        factor,
+        offset: 0.0,
+        inverse: false,
+    }
+}
+
 const DEG: f64 = 180.0 / std::f64::consts::PI;
 
 static UNITS: &[UnitDefinition] = &[
     UnitDefinition {
         name: "s",
         base: base(0, 0, 1, 0),
-        display_units: &[DisplayUnit {
-            name: "ms",
-            factor: 1e3,
-        }],
+        display_units: &[scaled("ms", 1e3)],
     },
     UnitDefinition {
         name: "m",
         base: base(0, 1, 0, 0),
-        display_units: &[DisplayUnit {
-            name: "mm",
-            factor: 1e3,
-        }],
+        display_units: &[scaled("mm", 1e3)],
     },
     UnitDefinition {
         name: "m/s",
         base: base(0, 1, -1, 0),
-        display_units: &[DisplayUnit {
-            name: "km/h",
-            factor: 3.6,
-        }],
+        display_units: &[scaled("km/h", 3.6)],
     },
     UnitDefinition {
         name: "m/s2",
@@ -64,18 +70,12 @@ static UNITS: &[UnitDefinition] = &[
     UnitDefinition {
         name: "rad",
         base: base(0, 0, 0, 1),
-        display_units: &[DisplayUnit {
-            name: "deg",
-            factor: DEG,
-        }],
+        display_units: &[scaled("deg", DEG)],
     },
     UnitDefinition {
         name: "rad/s",
         base: base(0, 0, -1, 1),
-        display_units: &[DisplayUnit {
-            name: "deg/s",
-            factor: DEG,
-        }],
+        display_units: &[scaled("deg/s", DEG)],
     },
     UnitDefinition {
         name: "rad/s2",
@@ -85,26 +85,17 @@ static UNITS: &[UnitDefinition] = &[
     UnitDefinition {
         name: "N",
         base: base(1, 1, -2, 0),
-        display_units: &[DisplayUnit {
-            name: "kN",
-            factor: 1e-3,
-        }],
+        display_units: &[scaled("kN", 1e-3)],
     },
     UnitDefinition {
         name: "N.m",
         base: base(1, 2, -2, 0),
-        display_units: &[DisplayUnit {
-            name: "kN.m",
-            factor: 1e-3,
-        }],
+        display_units: &[scaled("kN.m", 1e-3)],
     },
     UnitDefinition {
         name: "kg",
         base: base(1, 0, 0, 0),
-        display_units: &[DisplayUnit {
-            name: "t",
-            factor: 1e-3,
-        }],
+        display_units: &[scaled("t", 1e-3)],
     },
     UnitDefinition {
         name: "kg.m2",
@@ -114,10 +105,7 @@ static UNITS: &[UnitDefinition] = &[
     UnitDefinition {
         name: "N/m",
         base: base(1, 0, -2, 0),
-        display_units: &[DisplayUnit {
-            name: "kN/m",
-            factor: 1e-3,
-        }],
+        display_units: &[scaled("kN/m", 1e-3)],
     },
     UnitDefinition {
         name: "N.s/m",

@@ -1,6 +1,11 @@
-//! The XML writer. Element order follows fmiModelDescription.xsd of FMI 2.0.
+//! The FMI 2.0 XML writer, and the pieces the FMI 3.0 writer ([`crate::xml3`]) shares
+//! with it: attribute helpers, number formatting, UnitDefinitions, LogCategories and
+//! DefaultExperiment, whose content is the same in both versions. Element order follows
+//! fmiModelDescription.xsd of FMI 2.0.
 
-use crate::{effective_initial, Causality, DescriptionError, ModelDescription, VariableType, STANDARD_LOG_CATEGORIES};
+use crate::{
+    effective_initial, Causality, DescriptionError, FmiVersion, ModelDescription, VariableType, STANDARD_LOG_CATEGORIES,
+};
 use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
 use quick_xml::Writer;
 use std::io::Cursor;
@@ -17,7 +22,7 @@ pub(crate) fn format_real(x: f64) -> String {
     }
 }
 
-fn flag(b: bool) -> &'static str {
+pub(crate) fn flag(b: bool) -> &'static str {
     if b {
         "true"
     } else {
@@ -25,9 +30,35 @@ fn flag(b: bool) -> &'static str {
     }
 }
 
-type XmlWriter = Writer<Cursor<Vec<u8>>>;
+pub(crate) type XmlWriter = Writer<Cursor<Vec<u8>>>;
 
-fn start(w: &mut XmlWriter, tag: &str, attrs: &[(&str, &str)]) -> Result<(), DescriptionError> {
+/// An owned attribute list, for elements whose attributes depend on the variable.
+#[derive(Default)]
+pub(crate) struct Attrs(Vec<(&'static str, String)>);
+
+impl Attrs {
+    pub(crate) fn push(&mut self, key: &'static str, value: impl Into<String>) {
+        self.0.push((key, value.into()));
+    }
+
+    pub(crate) fn pairs(&self) -> Vec<(&str, &str)> {
+        self.0.iter().map(|(k, v)| (*k, v.as_str())).collect()
+    }
+}
+
+/// A writer that has emitted the XML declaration.
+pub(crate) fn document() -> Result<XmlWriter, DescriptionError> {
+    let mut w = Writer::new_with_indent(Cursor::new(Vec::new()), b' ', 2);
+    w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
+    Ok(w)
+}
+
+pub(crate) fn finish(w: XmlWriter) -> Result<String, DescriptionError> {
+    let bytes = w.into_inner().into_inner();
+    String::from_utf8(bytes).map_err(|e| DescriptionError::Io(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
+}
+
+pub(crate) fn start(w: &mut XmlWriter, tag: &str, attrs: &[(&str, &str)]) -> Result<(), DescriptionError> {
     let mut el = BytesStart::new(tag);
     for (k, v) in attrs {
         el.push_attribute((*k, *v));
@@ -36,7 +67,7 @@ fn start(w: &mut XmlWriter, tag: &str, attrs: &[(&str, &str)]) -> Result<(), Des
     Ok(())
 }
 
-fn empty(w: &mut XmlWriter, tag: &str, attrs: &[(&str, &str)]) -> Result<(), DescriptionError> {
+pub(crate) fn empty(w: &mut XmlWriter, tag: &str, attrs: &[(&str, &str)]) -> Result<(), DescriptionError> {
     let mut el = BytesStart::new(tag);
     for (k, v) in attrs {
         el.push_attribute((*k, *v));
@@ -45,14 +76,132 @@ fn empty(w: &mut XmlWriter, tag: &str, attrs: &[(&str, &str)]) -> Result<(), Des
     Ok(())
 }
 
-fn end(w: &mut XmlWriter, tag: &str) -> Result<(), DescriptionError> {
+pub(crate) fn end(w: &mut XmlWriter, tag: &str) -> Result<(), DescriptionError> {
     w.write_event(Event::End(BytesEnd::new(tag)))?;
     Ok(())
 }
 
+/// The type-specific attributes of a variable in XSD order: on the `Real`, `Integer` or
+/// `Boolean` child in FMI 2.0, on the `Float64`, `Int32` or `Boolean` element itself in
+/// FMI 3.0, where they follow the common attributes.
+pub(crate) fn type_attributes(value_type: &VariableType, attrs: &mut Attrs) {
+    match value_type {
+        VariableType::Real {
+            unit,
+            display_unit,
+            min,
+            max,
+            start,
+        } => {
+            if let Some(u) = unit {
+                attrs.push("unit", *u);
+            }
+            if let Some(d) = display_unit {
+                attrs.push("displayUnit", *d);
+            }
+            if let Some(x) = min {
+                attrs.push("min", format_real(*x));
+            }
+            if let Some(x) = max {
+                attrs.push("max", format_real(*x));
+            }
+            if let Some(x) = start {
+                attrs.push("start", format_real(*x));
+            }
+        }
+        VariableType::Integer { min, max, start } => {
+            if let Some(x) = min {
+                attrs.push("min", x.to_string());
+            }
+            if let Some(x) = max {
+                attrs.push("max", x.to_string());
+            }
+            if let Some(x) = start {
+                attrs.push("start", x.to_string());
+            }
+        }
+        VariableType::Boolean { start } => {
+            if let Some(x) = start {
+                attrs.push("start", flag(*x));
+            }
+        }
+    }
+}
+
+/// UnitDefinitions: the same elements in both versions (FMI 3.0 only adds `inverse` to
+/// DisplayUnit, which is written where it is true and only for FMI 3.0). Never empty.
+pub(crate) fn write_unit_definitions(
+    w: &mut XmlWriter,
+    md: &ModelDescription,
+    version: FmiVersion,
+) -> Result<(), DescriptionError> {
+    let units = md.used_units();
+    if units.is_empty() {
+        return Ok(());
+    }
+    start(w, "UnitDefinitions", &[])?;
+    for unit in units {
+        let has_children = unit.base.is_some() || !unit.display_units.is_empty();
+        if !has_children {
+            empty(w, "Unit", &[("name", unit.name)])?;
+            continue;
+        }
+        start(w, "Unit", &[("name", unit.name)])?;
+        if let Some(b) = unit.base {
+            let mut attrs = Attrs::default();
+            for (k, e) in [("kg", b.kg), ("m", b.m), ("s", b.s), ("rad", b.rad)] {
+                if e != 0 {
+                    attrs.push(k, e.to_string());
+                }
+            }
+            empty(w, "BaseUnit", &attrs.pairs())?;
+        }
+        for du in unit.display_units {
+            let mut attrs = Attrs::default();
+            attrs.push("name", du.name);
+            attrs.push("factor", format_real(du.factor));
+            if du.offset != 0.0 {
+                attrs.push("offset", format_real(du.offset));
+            }
+            if du.inverse && version == FmiVersion::Fmi3 {
+                attrs.push("inverse", "true");
+            }
+            empty(w, "DisplayUnit", &attrs.pairs())?;
+        }
+        end(w, "Unit")?;
+    }
+    end(w, "UnitDefinitions")
+}
+
+/// LogCategories: the same categories in both versions; the descriptions name the status
+/// of the version (fmi2Warning or fmi3Warning).
+pub(crate) fn write_log_categories(w: &mut XmlWriter, version: FmiVersion) -> Result<(), DescriptionError> {
+    start(w, "LogCategories", &[])?;
+    for (name, description) in STANDARD_LOG_CATEGORIES {
+        let description = match version {
+            FmiVersion::Fmi2 => description.to_string(),
+            FmiVersion::Fmi3 => description.replace("fmi2", "fmi3"),
+        };
+        empty(w, "Category", &[("name", name), ("description", &description)])?;
+    }
+    end(w, "LogCategories")
+}
+
+pub(crate) fn write_default_experiment(w: &mut XmlWriter, md: &ModelDescription) -> Result<(), DescriptionError> {
+    let de = &md.default_experiment;
+    empty(
+        w,
+        "DefaultExperiment",
+        &[
+            ("startTime", &format_real(de.start_time)),
+            ("stopTime", &format_real(de.stop_time)),
+            ("stepSize", &format_real(de.step_size)),
+        ],
+    )
+}
+
 pub(crate) fn write(md: &ModelDescription, guid: &str) -> Result<String, DescriptionError> {
-    let mut w = Writer::new_with_indent(Cursor::new(Vec::new()), b' ', 2);
-    w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
+    let mut w = document()?;
     start(
         &mut w,
         "fmiModelDescription",
@@ -101,110 +250,27 @@ pub(crate) fn write(md: &ModelDescription, guid: &str) -> Result<String, Descrip
         ],
     )?;
 
-    let units = md.used_units();
-    if !units.is_empty() {
-        start(&mut w, "UnitDefinitions", &[])?;
-        for unit in units {
-            let has_children = unit.base.is_some() || !unit.display_units.is_empty();
-            if !has_children {
-                empty(&mut w, "Unit", &[("name", unit.name)])?;
-                continue;
-            }
-            start(&mut w, "Unit", &[("name", unit.name)])?;
-            if let Some(b) = unit.base {
-                let mut attrs: Vec<(&str, String)> = Vec::new();
-                for (k, e) in [("kg", b.kg), ("m", b.m), ("s", b.s), ("rad", b.rad)] {
-                    if e != 0 {
-                        attrs.push((k, e.to_string()));
-                    }
-                }
-                let borrowed: Vec<(&str, &str)> = attrs.iter().map(|(k, v)| (*k, v.as_str())).collect();
-                empty(&mut w, "BaseUnit", &borrowed)?;
-            }
-            for du in unit.display_units {
-                let factor = format_real(du.factor);
-                empty(&mut w, "DisplayUnit", &[("name", du.name), ("factor", &factor)])?;
-            }
-            end(&mut w, "Unit")?;
-        }
-        end(&mut w, "UnitDefinitions")?;
-    }
-
-    start(&mut w, "LogCategories", &[])?;
-    for (name, description) in STANDARD_LOG_CATEGORIES {
-        empty(&mut w, "Category", &[("name", name), ("description", description)])?;
-    }
-    end(&mut w, "LogCategories")?;
-
-    let de = &md.default_experiment;
-    empty(
-        &mut w,
-        "DefaultExperiment",
-        &[
-            ("startTime", &format_real(de.start_time)),
-            ("stopTime", &format_real(de.stop_time)),
-            ("stepSize", &format_real(de.step_size)),
-        ],
-    )?;
+    write_unit_definitions(&mut w, md, FmiVersion::Fmi2)?;
+    write_log_categories(&mut w, FmiVersion::Fmi2)?;
+    write_default_experiment(&mut w, md)?;
 
     start(&mut w, "ModelVariables", &[])?;
     for v in &md.variables {
-        let vr = v.value_reference.to_string();
-        let mut attrs: Vec<(&str, String)> = vec![("name", v.name.clone()), ("valueReference", vr)];
+        let mut attrs = Attrs::default();
+        attrs.push("name", v.name.as_str());
+        attrs.push("valueReference", v.value_reference.to_string());
         if !v.description.is_empty() {
-            attrs.push(("description", v.description.clone()));
+            attrs.push("description", v.description.as_str());
         }
-        attrs.push(("causality", v.causality.as_str().to_string()));
-        attrs.push(("variability", v.variability.as_str().to_string()));
+        attrs.push("causality", v.causality.as_str());
+        attrs.push("variability", v.variability.as_str());
         if let Some(initial) = v.initial {
-            attrs.push(("initial", initial.as_str().to_string()));
+            attrs.push("initial", initial.as_str());
         }
-        let borrowed: Vec<(&str, &str)> = attrs.iter().map(|(k, s)| (*k, s.as_str())).collect();
-        start(&mut w, "ScalarVariable", &borrowed)?;
-        let mut type_attrs: Vec<(&str, String)> = Vec::new();
-        match &v.value_type {
-            VariableType::Real {
-                unit,
-                display_unit,
-                min,
-                max,
-                start,
-            } => {
-                if let Some(u) = unit {
-                    type_attrs.push(("unit", u.to_string()));
-                }
-                if let Some(d) = display_unit {
-                    type_attrs.push(("displayUnit", d.to_string()));
-                }
-                if let Some(x) = min {
-                    type_attrs.push(("min", format_real(*x)));
-                }
-                if let Some(x) = max {
-                    type_attrs.push(("max", format_real(*x)));
-                }
-                if let Some(x) = start {
-                    type_attrs.push(("start", format_real(*x)));
-                }
-            }
-            VariableType::Integer { min, max, start } => {
-                if let Some(x) = min {
-                    type_attrs.push(("min", x.to_string()));
-                }
-                if let Some(x) = max {
-                    type_attrs.push(("max", x.to_string()));
-                }
-                if let Some(x) = start {
-                    type_attrs.push(("start", x.to_string()));
-                }
-            }
-            VariableType::Boolean { start } => {
-                if let Some(x) = start {
-                    type_attrs.push(("start", flag(*x).to_string()));
-                }
-            }
-        }
-        let borrowed: Vec<(&str, &str)> = type_attrs.iter().map(|(k, s)| (*k, s.as_str())).collect();
-        empty(&mut w, v.value_type.type_name(), &borrowed)?;
+        start(&mut w, "ScalarVariable", &attrs.pairs())?;
+        let mut type_attrs = Attrs::default();
+        type_attributes(&v.value_type, &mut type_attrs);
+        empty(&mut w, v.value_type.type_name(), &type_attrs.pairs())?;
         end(&mut w, "ScalarVariable")?;
     }
     end(&mut w, "ModelVariables")?;
@@ -252,9 +318,7 @@ pub(crate) fn write(md: &ModelDescription, guid: &str) -> Result<String, Descrip
     }
     end(&mut w, "ModelStructure")?;
     end(&mut w, "fmiModelDescription")?;
-
-    let bytes = w.into_inner().into_inner();
-    String::from_utf8(bytes).map_err(|e| DescriptionError::Io(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
+    finish(w)
 }
 
 #[cfg(test)]

@@ -1,37 +1,27 @@
-//! The C ABI layer: the only `unsafe` code of the runtime. Each function checks its
-//! pointers, converts C arguments, catches panics and hands over to [`Instance`].
+//! The FMI 2.0 C ABI: each function checks its pointers, converts C arguments and hands
+//! over to the shared [`Instance`] through [`guarded`], which catches panics.
 //! [`export_fmi2!`](crate::export_fmi2) generates the 34 exported symbols that call these.
 
+use super::{guarded as guarded_any, into_handle, output_slice, panic_message, text};
+use crate::api::Api;
 use crate::logging::Logger;
 use crate::types::*;
-use crate::{FmiError, FmuModel, Instance, ValueType};
+use crate::{FmiError, FmuModel, Instance};
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
 
-/// Marks a live instance of model `M`, so that a stale handle, or one of another FMU built
-/// on this runtime, is refused instead of used; cleared when the instance is freed. An
-/// FNV-1a hash of the model identifier, so each FMU has its own.
-fn handle_magic<M: FmuModel>() -> u64 {
-    M::MODEL_IDENTIFIER.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    }) | 1
-}
+const API: Api = Api::Fmi2;
 
-#[repr(C)]
-struct Handle<M: FmuModel> {
-    magic: u64,
-    instance: Instance<M>,
-}
-
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    if let Some(s) = payload.downcast_ref::<&str>() {
-        s.to_string()
-    } else if let Some(s) = payload.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "unknown panic payload".to_string()
-    }
+/// # Safety
+/// `c` is NULL or a pointer returned by [`instantiate`] for the same `M`.
+unsafe fn guarded<M: FmuModel>(
+    c: fmi2Component,
+    function: &'static str,
+    body: impl FnOnce(&mut Instance<M>) -> Result<Status, FmiError>,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe { guarded_any::<M>(API, c, function, body) }
 }
 
 /// Calls the master's logger with the format "%s" and the message as its only argument.
@@ -59,110 +49,13 @@ pub(crate) fn invoke_logger(
     }
 }
 
-/// # Safety
-/// `c` is NULL or a pointer returned by [`instantiate`] for the same `M`.
-unsafe fn handle<'a, M: FmuModel>(c: fmi2Component) -> Option<&'a mut Instance<M>> {
-    if c.is_null() {
-        return None;
+/// FMI 2.0's Boolean is a C int: 1 for true.
+pub fn to_fmi2_boolean(value: bool) -> fmi2Boolean {
+    if value {
+        fmi2True
+    } else {
+        fmi2False
     }
-    // SAFETY: per this function's contract `c` came from Box::into_raw in `instantiate`; the
-    // magic check catches a freed or foreign handle in the common cases.
-    let handle = unsafe { &mut *(c as *mut Handle<M>) };
-    if handle.magic != handle_magic::<M>() {
-        return None;
-    }
-    Some(&mut handle.instance)
-}
-
-/// Runs `body` on the instance behind `c` with panics caught and errors logged.
-///
-/// # Safety
-/// As [`handle`].
-unsafe fn guarded<M: FmuModel>(
-    c: fmi2Component,
-    function: &'static str,
-    body: impl FnOnce(&mut Instance<M>) -> Result<Status, FmiError>,
-) -> fmi2Status {
-    // SAFETY: forwarded contract.
-    let Some(instance) = (unsafe { handle::<M>(c) }) else {
-        // No instance means no logger to tell; the status is all the master gets.
-        return Status::Error.to_c();
-    };
-    let outcome = catch_unwind(AssertUnwindSafe(|| {
-        let result = body(instance);
-        instance.report(result)
-    }));
-    match outcome {
-        Ok(status) => status.to_c(),
-        Err(payload) => {
-            // SAFETY: same handle as above; the closure that borrowed it has ended.
-            if let Some(instance) = unsafe { handle::<M>(c) } {
-                instance.on_panic(function, &panic_message(&*payload));
-            }
-            Status::Error.to_c()
-        }
-    }
-}
-
-/// A C array of `n` elements as a slice; NULL is only accepted for `n == 0`.
-///
-/// # Safety
-/// A non-NULL `p` points to `n` initialized elements valid for the call.
-unsafe fn input_slice<'a, T>(
-    p: *const T,
-    n: usize,
-    function: &'static str,
-    argument: &'static str,
-) -> Result<&'a [T], FmiError> {
-    if n == 0 {
-        return Ok(&[]);
-    }
-    if p.is_null() {
-        return Err(FmiError::NullArgument { function, argument });
-    }
-    if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        return Err(FmiError::InvalidArgument {
-            function,
-            message: format!("array length {n} is impossible"),
-        });
-    }
-    // SAFETY: the master passes arrays of n elements valid for the duration of the call
-    // (FMI 2.0 section 2.1.6); NULL and impossible lengths are refused above.
-    Ok(unsafe { std::slice::from_raw_parts(p, n) })
-}
-
-/// # Safety
-/// A non-NULL `p` points to `n` writable elements valid for the call.
-unsafe fn output_slice<'a, T>(
-    p: *mut T,
-    n: usize,
-    function: &'static str,
-    argument: &'static str,
-) -> Result<&'a mut [T], FmiError> {
-    if n == 0 {
-        return Ok(&mut []);
-    }
-    if p.is_null() {
-        return Err(FmiError::NullArgument { function, argument });
-    }
-    if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        return Err(FmiError::InvalidArgument {
-            function,
-            message: format!("array length {n} is impossible"),
-        });
-    }
-    // SAFETY: as `input_slice`, for an array the FMU writes.
-    Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
-}
-
-/// # Safety
-/// A non-NULL `p` is a NUL-terminated string valid for the call.
-unsafe fn text(p: fmi2String) -> Option<String> {
-    if p.is_null() {
-        return None;
-    }
-    // SAFETY: FMI strings are NUL-terminated and valid during the call; copied at once.
-    Some(unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
 }
 
 pub fn get_types_platform() -> *const c_char {
@@ -223,11 +116,8 @@ pub unsafe fn instantiate<M: FmuModel>(
         };
         // SAFETY: FMI string, NULL handled.
         let resources = unsafe { text(resource_location) };
-        match Instance::<M>::new(&name, &guid, resources.as_deref(), logger) {
-            Ok(instance) => Box::into_raw(Box::new(Handle {
-                magic: handle_magic::<M>(),
-                instance,
-            })) as fmi2Component,
+        match Instance::<M>::new(API, &name, &guid, resources.as_deref(), logger) {
+            Ok(instance) => into_handle(instance),
             Err(_) => ptr::null_mut(),
         }
     }));
@@ -238,47 +128,6 @@ pub unsafe fn instantiate<M: FmuModel>(
         );
         ptr::null_mut()
     })
-}
-
-/// # Safety
-/// `c` is NULL or a live instance of `M`.
-pub unsafe fn free_instance<M: FmuModel>(c: fmi2Component) {
-    // SAFETY: forwarded contract.
-    if unsafe { handle::<M>(c) }.is_none() {
-        return;
-    }
-    let _ = catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: `c` is a live handle (checked above) created by Box::into_raw; clearing the
-        // magic first makes a second free of the same pointer a refused no-op in most cases.
-        let mut boxed = unsafe { Box::from_raw(c as *mut Handle<M>) };
-        boxed.magic = 0;
-        drop(boxed);
-    }));
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2SetDebugLogging`.
-pub unsafe fn set_debug_logging<M: FmuModel>(
-    c: fmi2Component,
-    logging_on: fmi2Boolean,
-    n: usize,
-    categories: *const fmi2String,
-) -> fmi2Status {
-    const F: &str = "fmi2SetDebugLogging";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            let pointers = input_slice(categories, n, F, "categories")?;
-            let mut names = Vec::with_capacity(n);
-            for &p in pointers {
-                names.push(text(p).ok_or(FmiError::NullArgument {
-                    function: F,
-                    argument: "categories[i]",
-                })?);
-            }
-            i.set_debug_logging(logging_on != 0, &names)
-        })
-    }
 }
 
 /// # Safety
@@ -308,255 +157,6 @@ pub unsafe fn setup_experiment<M: FmuModel>(
 pub unsafe fn enter_initialization_mode<M: FmuModel>(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe { guarded::<M>(c, "fmi2EnterInitializationMode", |i| i.enter_initialization_mode()) }
-}
-
-/// # Safety
-/// `c` is NULL or a live instance of `M`.
-pub unsafe fn exit_initialization_mode<M: FmuModel>(c: fmi2Component) -> fmi2Status {
-    // SAFETY: forwarded contract.
-    unsafe { guarded::<M>(c, "fmi2ExitInitializationMode", |i| i.exit_initialization_mode()) }
-}
-
-/// # Safety
-/// `c` is NULL or a live instance of `M`.
-pub unsafe fn terminate<M: FmuModel>(c: fmi2Component) -> fmi2Status {
-    // SAFETY: forwarded contract.
-    unsafe { guarded::<M>(c, "fmi2Terminate", |i| i.terminate()) }
-}
-
-/// # Safety
-/// `c` is NULL or a live instance of `M`.
-pub unsafe fn reset<M: FmuModel>(c: fmi2Component) -> fmi2Status {
-    // SAFETY: forwarded contract.
-    unsafe { guarded::<M>(c, "fmi2Reset", |i| i.reset()) }
-}
-
-/// `fmi2GetReal` and `fmi2GetInteger`, whose C element types are the Rust value types.
-///
-/// # Safety
-/// FMI 2.0 contract for `fmi2GetReal` / `fmi2GetInteger`.
-pub unsafe fn get_values<M: FmuModel, T: ValueType>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *mut T,
-) -> fmi2Status {
-    let f = T::GET_FUNCTION;
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, f, |i| {
-            i.get(input_slice(vr, n, f, "vr")?, output_slice(value, n, f, "value")?)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2GetBoolean`.
-pub unsafe fn get_boolean<M: FmuModel>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *mut fmi2Boolean,
-) -> fmi2Status {
-    const F: &str = "fmi2GetBoolean";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            let refs = input_slice(vr, n, F, "vr")?;
-            let out = output_slice(value, n, F, "value")?;
-            let mut values = vec![false; n];
-            let status = i.get(refs, &mut values)?;
-            for (o, v) in out.iter_mut().zip(values) {
-                *o = if v { fmi2True } else { fmi2False };
-            }
-            Ok(status)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2GetString`.
-pub unsafe fn get_string<M: FmuModel>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *mut fmi2String,
-) -> fmi2Status {
-    const F: &str = "fmi2GetString";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            output_slice(value, n, F, "value")?;
-            i.get_string(input_slice(vr, n, F, "vr")?)
-        })
-    }
-}
-
-/// `fmi2SetReal` and `fmi2SetInteger`, whose C element types are the Rust value types.
-///
-/// # Safety
-/// FMI 2.0 contract for `fmi2SetReal` / `fmi2SetInteger`.
-pub unsafe fn set_values<M: FmuModel, T: ValueType>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *const T,
-) -> fmi2Status {
-    let f = T::SET_FUNCTION;
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, f, |i| {
-            i.set(input_slice(vr, n, f, "vr")?, input_slice(value, n, f, "value")?)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2SetBoolean`.
-pub unsafe fn set_boolean<M: FmuModel>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *const fmi2Boolean,
-) -> fmi2Status {
-    const F: &str = "fmi2SetBoolean";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            let refs = input_slice(vr, n, F, "vr")?;
-            let values: Vec<bool> = input_slice(value, n, F, "value")?.iter().map(|&b| b != 0).collect();
-            i.set(refs, &values)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2SetString`.
-pub unsafe fn set_string<M: FmuModel>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *const fmi2String,
-) -> fmi2Status {
-    const F: &str = "fmi2SetString";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            input_slice(value, n, F, "value")?;
-            i.set_string(input_slice(vr, n, F, "vr")?)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2GetFMUstate`.
-pub unsafe fn get_fmu_state<M: FmuModel>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    const F: &str = "fmi2GetFMUstate";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            let slot = output_slice(state, 1, F, "FMUstate")?;
-            let address = i.get_fmu_state(slot[0] as usize)?;
-            slot[0] = address as fmi2FMUstate;
-            Ok(Status::Ok)
-        })
-    }
-}
-
-/// # Safety
-/// `c` is NULL or a live instance of `M`; `state` is only compared, never dereferenced.
-pub unsafe fn set_fmu_state<M: FmuModel>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
-    // SAFETY: forwarded contract.
-    unsafe { guarded::<M>(c, "fmi2SetFMUstate", |i| i.set_fmu_state(state as usize)) }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2FreeFMUstate`.
-pub unsafe fn free_fmu_state<M: FmuModel>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    const F: &str = "fmi2FreeFMUstate";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            let slot = output_slice(state, 1, F, "FMUstate")?;
-            let status = i.free_fmu_state(slot[0] as usize)?;
-            slot[0] = ptr::null_mut();
-            Ok(status)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2SerializedFMUstateSize`.
-pub unsafe fn serialized_fmu_state_size<M: FmuModel>(
-    c: fmi2Component,
-    state: fmi2FMUstate,
-    size: *mut usize,
-) -> fmi2Status {
-    const F: &str = "fmi2SerializedFMUstateSize";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            let out = output_slice(size, 1, F, "size")?;
-            out[0] = i.serialize_fmu_state(F, state as usize)?.len();
-            Ok(Status::Ok)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2SerializeFMUstate`.
-pub unsafe fn serialize_fmu_state<M: FmuModel>(
-    c: fmi2Component,
-    state: fmi2FMUstate,
-    buffer: *mut fmi2Byte,
-    size: usize,
-) -> fmi2Status {
-    const F: &str = "fmi2SerializeFMUstate";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            let bytes = i.serialize_fmu_state(F, state as usize)?;
-            if bytes.len() > size {
-                return Err(FmiError::InvalidArgument {
-                    function: F,
-                    message: format!(
-                        "buffer of {size} bytes, the state needs {} (see fmi2SerializedFMUstateSize)",
-                        bytes.len()
-                    ),
-                });
-            }
-            let out = output_slice(buffer as *mut u8, bytes.len(), F, "serializedState")?;
-            out.copy_from_slice(&bytes);
-            Ok(Status::Ok)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0 contract for `fmi2DeSerializeFMUstate`.
-pub unsafe fn deserialize_fmu_state<M: FmuModel>(
-    c: fmi2Component,
-    buffer: *const fmi2Byte,
-    size: usize,
-    state: *mut fmi2FMUstate,
-) -> fmi2Status {
-    const F: &str = "fmi2DeSerializeFMUstate";
-    // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(c, F, |i| {
-            let bytes = input_slice(buffer as *const u8, size, F, "serializedState")?;
-            let slot = output_slice(state, 1, F, "FMUstate")?;
-            slot[0] = i.deserialize_fmu_state(bytes, slot[0] as usize)? as fmi2FMUstate;
-            Ok(Status::Ok)
-        })
-    }
-}
-
-/// # Safety
-/// `c` is NULL or a live instance of `M`; the arrays are never read.
-pub unsafe fn unsupported<M: FmuModel>(c: fmi2Component, function: &'static str, why: &'static str) -> fmi2Status {
-    // SAFETY: forwarded contract.
-    unsafe { guarded::<M>(c, function, |i| i.unsupported(function, why)) }
 }
 
 /// # Safety
@@ -665,15 +265,17 @@ macro_rules! export_fmi2 {
             #![allow(non_snake_case, clippy::missing_safety_doc)]
             use super::*;
             use $crate::abi;
+            use $crate::abi::fmi2;
+            const API: $crate::Api = $crate::Api::Fmi2;
             use $crate::types::*;
 
             #[no_mangle]
             pub extern "C" fn fmi2GetTypesPlatform() -> fmi2String {
-                abi::get_types_platform()
+                fmi2::get_types_platform()
             }
             #[no_mangle]
             pub extern "C" fn fmi2GetVersion() -> fmi2String {
-                abi::get_version()
+                fmi2::get_version()
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetDebugLogging(
@@ -683,7 +285,7 @@ macro_rules! export_fmi2 {
                 categories: *const fmi2String,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::set_debug_logging::<$model>(c, logging_on, n, categories) }
+                unsafe { abi::set_debug_logging::<$model>(API, c, logging_on != 0, n, categories) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2Instantiate(
@@ -696,12 +298,12 @@ macro_rules! export_fmi2 {
                 logging_on: fmi2Boolean,
             ) -> fmi2Component {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::instantiate::<$model>(name, fmu_type, guid, resources, functions, visible, logging_on) }
+                unsafe { fmi2::instantiate::<$model>(name, fmu_type, guid, resources, functions, visible, logging_on) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::free_instance::<$model>(c) }
+                unsafe { abi::free_instance::<$model>(API, c) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetupExperiment(
@@ -713,27 +315,27 @@ macro_rules! export_fmi2 {
                 stop: fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::setup_experiment::<$model>(c, tol_defined, tol, start, stop_defined, stop) }
+                unsafe { fmi2::setup_experiment::<$model>(c, tol_defined, tol, start, stop_defined, stop) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::enter_initialization_mode::<$model>(c) }
+                unsafe { fmi2::enter_initialization_mode::<$model>(c) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::exit_initialization_mode::<$model>(c) }
+                unsafe { abi::exit_initialization_mode::<$model>(API, c) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::terminate::<$model>(c) }
+                unsafe { abi::terminate::<$model>(API, c) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::reset::<$model>(c) }
+                unsafe { abi::reset::<$model>(API, c) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetReal(
@@ -743,7 +345,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_values::<$model, fmi2Real>(c, vr, n, value) }
+                unsafe { abi::get_values::<$model, fmi2Real>(API, c, vr, n, value, n) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetInteger(
@@ -753,7 +355,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2Integer,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_values::<$model, fmi2Integer>(c, vr, n, value) }
+                unsafe { abi::get_values::<$model, fmi2Integer>(API, c, vr, n, value, n) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetBoolean(
@@ -763,7 +365,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2Boolean,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_boolean::<$model>(c, vr, n, value) }
+                unsafe { abi::get_booleans::<$model, fmi2Boolean>(API, c, vr, n, value, n, fmi2::to_fmi2_boolean) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetString(
@@ -773,7 +375,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2String,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_string::<$model>(c, vr, n, value) }
+                unsafe { abi::get_strings::<$model>(API, c, vr, n, value, n) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetReal(
@@ -783,7 +385,7 @@ macro_rules! export_fmi2 {
                 value: *const fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::set_values::<$model, fmi2Real>(c, vr, n, value) }
+                unsafe { abi::set_values::<$model, fmi2Real>(API, c, vr, n, value, n) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetInteger(
@@ -793,7 +395,7 @@ macro_rules! export_fmi2 {
                 value: *const fmi2Integer,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::set_values::<$model, fmi2Integer>(c, vr, n, value) }
+                unsafe { abi::set_values::<$model, fmi2Integer>(API, c, vr, n, value, n) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetBoolean(
@@ -803,7 +405,7 @@ macro_rules! export_fmi2 {
                 value: *const fmi2Boolean,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::set_boolean::<$model>(c, vr, n, value) }
+                unsafe { abi::set_booleans::<$model, fmi2Boolean>(API, c, vr, n, value, n) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetString(
@@ -813,22 +415,22 @@ macro_rules! export_fmi2 {
                 value: *const fmi2String,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::set_string::<$model>(c, vr, n, value) }
+                unsafe { abi::set_strings::<$model>(API, c, vr, n, value, n) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_fmu_state::<$model>(c, state) }
+                unsafe { abi::get_fmu_state::<$model>(API, c, state) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::set_fmu_state::<$model>(c, state) }
+                unsafe { abi::set_fmu_state::<$model>(API, c, state) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::free_fmu_state::<$model>(c, state) }
+                unsafe { abi::free_fmu_state::<$model>(API, c, state) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
@@ -837,7 +439,7 @@ macro_rules! export_fmi2 {
                 size: *mut usize,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::serialized_fmu_state_size::<$model>(c, state, size) }
+                unsafe { abi::serialized_fmu_state_size::<$model>(API, c, state, size) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SerializeFMUstate(
@@ -847,7 +449,7 @@ macro_rules! export_fmi2 {
                 size: usize,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::serialize_fmu_state::<$model>(c, state, buffer, size) }
+                unsafe { abi::serialize_fmu_state::<$model>(API, c, state, buffer as *mut u8, size) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
@@ -857,7 +459,7 @@ macro_rules! export_fmi2 {
                 state: *mut fmi2FMUstate,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::deserialize_fmu_state::<$model>(c, buffer, size, state) }
+                unsafe { abi::deserialize_fmu_state::<$model>(API, c, buffer as *const u8, size, state) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
@@ -872,6 +474,7 @@ macro_rules! export_fmi2 {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged; the arrays are not read.
                 unsafe {
                     abi::unsupported::<$model>(
+                        API,
                         c,
                         "fmi2GetDirectionalDerivative",
                         "providesDirectionalDerivative is false",
@@ -887,7 +490,7 @@ macro_rules! export_fmi2 {
                 _value: *const fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged; the arrays are not read.
-                unsafe { abi::unsupported::<$model>(c, "fmi2SetRealInputDerivatives", "canInterpolateInputs is false") }
+                unsafe { abi::unsupported::<$model>(API, c, "fmi2SetRealInputDerivatives", "canInterpolateInputs is false") }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
@@ -899,7 +502,7 @@ macro_rules! export_fmi2 {
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged; the arrays are not read.
                 unsafe {
-                    abi::unsupported::<$model>(c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder is 0")
+                    abi::unsupported::<$model>(API, c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder is 0")
                 }
             }
             #[no_mangle]
@@ -910,12 +513,12 @@ macro_rules! export_fmi2 {
                 no_set_prior: fmi2Boolean,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::do_step::<$model>(c, current, h, no_set_prior) }
+                unsafe { fmi2::do_step::<$model>(c, current, h, no_set_prior) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::cancel_step::<$model>(c) }
+                unsafe { fmi2::cancel_step::<$model>(c) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetStatus(
@@ -924,7 +527,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2Status,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_status::<$model>(c, kind, value) }
+                unsafe { fmi2::get_status::<$model>(c, kind, value) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetRealStatus(
@@ -933,7 +536,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_real_status::<$model>(c, kind, value) }
+                unsafe { fmi2::get_real_status::<$model>(c, kind, value) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetIntegerStatus(
@@ -942,7 +545,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2Integer,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_integer_status::<$model>(c, kind, value) }
+                unsafe { fmi2::get_integer_status::<$model>(c, kind, value) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetBooleanStatus(
@@ -951,7 +554,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2Boolean,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_boolean_status::<$model>(c, kind, value) }
+                unsafe { fmi2::get_boolean_status::<$model>(c, kind, value) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetStringStatus(
@@ -960,7 +563,7 @@ macro_rules! export_fmi2 {
                 value: *mut fmi2String,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { abi::get_string_status::<$model>(c, kind, value) }
+                unsafe { fmi2::get_string_status::<$model>(c, kind, value) }
             }
 
             /// Compile-time proof that every exported function has the exact type of the
