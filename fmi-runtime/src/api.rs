@@ -134,7 +134,12 @@ mod tests {
 
     #[test]
     fn every_call_has_a_name_of_its_version() {
-        for call in [Call::DoStep, Call::GetReal, Call::DeserializeFmuState, Call::Instantiate] {
+        for call in [
+            Call::DoStep,
+            Call::GetReal,
+            Call::DeserializeFmuState,
+            Call::Instantiate,
+        ] {
             assert!(call.name(Api::Fmi2).starts_with("fmi2"));
             assert!(call.name(Api::Fmi3).starts_with("fmi3"));
         }

@@ -406,7 +406,8 @@ impl<M: FmuModel> Instance<M> {
             .map_err(|e| model_error(f, self.time, e))?;
         self.state = S::StepComplete;
         self.refresh_error = None;
-        self.logger.event(&format!("{f}: initialized at t = {}", Num(self.time)));
+        self.logger
+            .event(&format!("{f}: initialized at t = {}", Num(self.time)));
         Ok(Status::Ok)
     }
 
@@ -428,7 +429,8 @@ impl<M: FmuModel> Instance<M> {
         self.tolerance = None;
         self.last_successful_time = 0.0;
         self.refresh_error = None;
-        self.logger.event(&format!("{}: back to the instantiated state", self.call(Call::Reset)));
+        self.logger
+            .event(&format!("{}: back to the instantiated state", self.call(Call::Reset)));
         Ok(Status::Ok)
     }
 
@@ -757,7 +759,8 @@ impl<M: FmuModel> Instance<M> {
         self.time = end;
         self.last_successful_time = end;
         if self.logger.is_enabled(Category::All) {
-            self.logger.log(Status::Ok, Category::All, &format!("{f}: t = {}", Num(end)));
+            self.logger
+                .log(Status::Ok, Category::All, &format!("{f}: t = {}", Num(end)));
         }
         Ok(Status::Ok)
     }

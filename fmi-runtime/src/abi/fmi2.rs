@@ -490,7 +490,14 @@ macro_rules! export_fmi2 {
                 _value: *const fmi2Real,
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged; the arrays are not read.
-                unsafe { abi::unsupported::<$model>(API, c, "fmi2SetRealInputDerivatives", "canInterpolateInputs is false") }
+                unsafe {
+                    abi::unsupported::<$model>(
+                        API,
+                        c,
+                        "fmi2SetRealInputDerivatives",
+                        "canInterpolateInputs is false",
+                    )
+                }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
@@ -502,7 +509,12 @@ macro_rules! export_fmi2 {
             ) -> fmi2Status {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged; the arrays are not read.
                 unsafe {
-                    abi::unsupported::<$model>(API, c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder is 0")
+                    abi::unsupported::<$model>(
+                        API,
+                        c,
+                        "fmi2GetRealOutputDerivatives",
+                        "maxOutputDerivativeOrder is 0",
+                    )
                 }
             }
             #[no_mangle]

@@ -140,7 +140,11 @@ pub unsafe fn enter_initialization_mode<M: FmuModel>(
     // SAFETY: forwarded contract.
     unsafe {
         guarded::<M>(API, c, Call::EnterInitializationMode.name(API), |i| {
-            i.enter_initialization_mode_with(tolerance_defined.then_some(tolerance), start, stop_defined.then_some(stop))
+            i.enter_initialization_mode_with(
+                tolerance_defined.then_some(tolerance),
+                start,
+                stop_defined.then_some(stop),
+            )
         })
     }
 }
@@ -270,7 +274,12 @@ macro_rules! export_fmi3 {
                 environment: fmi3InstanceEnvironment,
                 log_message: fmi3LogMessageCallback,
             ) -> fmi3Instance {
-                fmi3::instantiate_other::<$model>("fmi3InstantiateModelExchange", "Model Exchange", environment, log_message)
+                fmi3::instantiate_other::<$model>(
+                    "fmi3InstantiateModelExchange",
+                    "Model Exchange",
+                    environment,
+                    log_message,
+                )
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
@@ -340,7 +349,9 @@ macro_rules! export_fmi3 {
                 stop: fmi3Float64,
             ) -> fmi3Status {
                 // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::enter_initialization_mode::<$model>(c, tolerance_defined, tolerance, start, stop_defined, stop) }
+                unsafe {
+                    fmi3::enter_initialization_mode::<$model>(c, tolerance_defined, tolerance, start, stop_defined, stop)
+                }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3ExitInitializationMode(c: fmi3Instance) -> fmi3Status {
@@ -446,182 +457,16 @@ macro_rules! export_fmi3 {
                 // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
                 unsafe { abi::set_strings::<$model>(API, c, vr, n, values, n_values) }
             }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetFloat32(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *mut fmi3Float32,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::get_absent::<$model, fmi3Float32>(c, "fmi3GetFloat32", "Float32", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetFloat32(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *const fmi3Float32,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::set_absent::<$model, fmi3Float32>(c, "fmi3SetFloat32", "Float32", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetInt8(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *mut fmi3Int8,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::get_absent::<$model, fmi3Int8>(c, "fmi3GetInt8", "Int8", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetInt8(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *const fmi3Int8,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::set_absent::<$model, fmi3Int8>(c, "fmi3SetInt8", "Int8", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetUInt8(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *mut fmi3UInt8,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::get_absent::<$model, fmi3UInt8>(c, "fmi3GetUInt8", "UInt8", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetUInt8(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *const fmi3UInt8,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::set_absent::<$model, fmi3UInt8>(c, "fmi3SetUInt8", "UInt8", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetInt16(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *mut fmi3Int16,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::get_absent::<$model, fmi3Int16>(c, "fmi3GetInt16", "Int16", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetInt16(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *const fmi3Int16,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::set_absent::<$model, fmi3Int16>(c, "fmi3SetInt16", "Int16", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetUInt16(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *mut fmi3UInt16,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::get_absent::<$model, fmi3UInt16>(c, "fmi3GetUInt16", "UInt16", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetUInt16(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *const fmi3UInt16,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::set_absent::<$model, fmi3UInt16>(c, "fmi3SetUInt16", "UInt16", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetUInt32(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *mut fmi3UInt32,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::get_absent::<$model, fmi3UInt32>(c, "fmi3GetUInt32", "UInt32", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetUInt32(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *const fmi3UInt32,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::set_absent::<$model, fmi3UInt32>(c, "fmi3SetUInt32", "UInt32", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetInt64(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *mut fmi3Int64,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::get_absent::<$model, fmi3Int64>(c, "fmi3GetInt64", "Int64", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetInt64(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *const fmi3Int64,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::set_absent::<$model, fmi3Int64>(c, "fmi3SetInt64", "Int64", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetUInt64(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *mut fmi3UInt64,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::get_absent::<$model, fmi3UInt64>(c, "fmi3GetUInt64", "UInt64", vr, n, values, n_values) }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetUInt64(
-                c: fmi3Instance,
-                vr: *const fmi3ValueReference,
-                n: usize,
-                values: *const fmi3UInt64,
-                n_values: usize,
-            ) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
-                unsafe { fmi3::set_absent::<$model, fmi3UInt64>(c, "fmi3SetUInt64", "UInt64", vr, n, values, n_values) }
-            }
+            $crate::__fmi3_absent_types!($model;
+                fmi3GetFloat32 / fmi3SetFloat32: fmi3Float32 = "Float32",
+                fmi3GetInt8 / fmi3SetInt8: fmi3Int8 = "Int8",
+                fmi3GetUInt8 / fmi3SetUInt8: fmi3UInt8 = "UInt8",
+                fmi3GetInt16 / fmi3SetInt16: fmi3Int16 = "Int16",
+                fmi3GetUInt16 / fmi3SetUInt16: fmi3UInt16 = "UInt16",
+                fmi3GetUInt32 / fmi3SetUInt32: fmi3UInt32 = "UInt32",
+                fmi3GetInt64 / fmi3SetInt64: fmi3Int64 = "Int64",
+                fmi3GetUInt64 / fmi3SetUInt64: fmi3UInt64 = "UInt64",
+            );
             #[no_mangle]
             pub unsafe extern "C" fn fmi3GetBinary(
                 c: fmi3Instance,
@@ -715,166 +560,154 @@ macro_rules! export_fmi3 {
                     )
                 }
             }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3EnterEventMode(c: fmi3Instance) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3EnterEventMode", "hasEventMode is false: the FMU has no Event Mode") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3EnterStepMode(c: fmi3Instance) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3EnterStepMode", "the FMU has no Event Mode (hasEventMode = false); it is in Step Mode from fmi3ExitInitializationMode on") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetClock(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _values: *mut fmi3Clock) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetClock", "the FMU has no clocks") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetClock(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _values: *const fmi3Clock) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3SetClock", "the FMU has no clocks") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetNumberOfVariableDependencies(c: fmi3Instance, _vr: fmi3ValueReference, _n: *mut usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetNumberOfVariableDependencies", "providesPerElementDependencies is false; the dependencies are in modelDescription.xml") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetVariableDependencies(c: fmi3Instance, _dependent: fmi3ValueReference, _element_of_dependent: *mut usize, _independents: *mut fmi3ValueReference, _element_of_independents: *mut usize, _kinds: *mut fmi3DependencyKind, _n: usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetVariableDependencies", "providesPerElementDependencies is false; the dependencies are in modelDescription.xml") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetDirectionalDerivative(c: fmi3Instance, _unknowns: *const fmi3ValueReference, _n_unknowns: usize, _knowns: *const fmi3ValueReference, _n_knowns: usize, _seed: *const fmi3Float64, _n_seed: usize, _sensitivity: *mut fmi3Float64, _n_sensitivity: usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetDirectionalDerivative", "providesDirectionalDerivatives is false") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetAdjointDerivative(c: fmi3Instance, _unknowns: *const fmi3ValueReference, _n_unknowns: usize, _knowns: *const fmi3ValueReference, _n_knowns: usize, _seed: *const fmi3Float64, _n_seed: usize, _sensitivity: *mut fmi3Float64, _n_sensitivity: usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetAdjointDerivative", "providesAdjointDerivatives is false") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3EnterConfigurationMode(c: fmi3Instance) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3EnterConfigurationMode", "the FMU has no structural parameters, so no Configuration Mode") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3ExitConfigurationMode(c: fmi3Instance) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3ExitConfigurationMode", "the FMU has no structural parameters, so no Configuration Mode") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetIntervalDecimal(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _intervals: *mut fmi3Float64, _qualifiers: *mut fmi3IntervalQualifier) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetIntervalDecimal", "the FMU has no clocks") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetIntervalFraction(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _counters: *mut fmi3UInt64, _resolutions: *mut fmi3UInt64, _qualifiers: *mut fmi3IntervalQualifier) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetIntervalFraction", "the FMU has no clocks") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetShiftDecimal(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _shifts: *mut fmi3Float64) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetShiftDecimal", "the FMU has no clocks") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetShiftFraction(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _counters: *mut fmi3UInt64, _resolutions: *mut fmi3UInt64) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetShiftFraction", "the FMU has no clocks") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetIntervalDecimal(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _intervals: *const fmi3Float64) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3SetIntervalDecimal", "the FMU has no clocks") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetIntervalFraction(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _counters: *const fmi3UInt64, _resolutions: *const fmi3UInt64) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3SetIntervalFraction", "the FMU has no clocks") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetShiftDecimal(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _shifts: *const fmi3Float64) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3SetShiftDecimal", "the FMU has no clocks") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetShiftFraction(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _counters: *const fmi3UInt64, _resolutions: *const fmi3UInt64) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3SetShiftFraction", "the FMU has no clocks") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3EvaluateDiscreteStates(c: fmi3Instance) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3EvaluateDiscreteStates", "hasEventMode is false: discrete states are updated within fmi3DoStep") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3UpdateDiscreteStates(c: fmi3Instance, _discrete_states_need_update: *mut fmi3Boolean, _terminate: *mut fmi3Boolean, _nominals_changed: *mut fmi3Boolean, _values_changed: *mut fmi3Boolean, _next_event_time_defined: *mut fmi3Boolean, _next_event_time: *mut fmi3Float64) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3UpdateDiscreteStates", "hasEventMode is false: discrete states are updated within fmi3DoStep") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(c: fmi3Instance) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3EnterContinuousTimeMode", "Model Exchange is not implemented; this is a Co-Simulation FMU") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3CompletedIntegratorStep(c: fmi3Instance, _no_set_prior: fmi3Boolean, _enter_event_mode: *mut fmi3Boolean, _terminate: *mut fmi3Boolean) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3CompletedIntegratorStep", "Model Exchange is not implemented; this is a Co-Simulation FMU") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetTime(c: fmi3Instance, _time: fmi3Float64) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3SetTime", "Model Exchange is not implemented; this is a Co-Simulation FMU") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3SetContinuousStates(c: fmi3Instance, _states: *const fmi3Float64, _n: usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3SetContinuousStates", "Model Exchange is not implemented; this is a Co-Simulation FMU") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetContinuousStateDerivatives(c: fmi3Instance, _derivatives: *mut fmi3Float64, _n: usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetContinuousStateDerivatives", "Model Exchange is not implemented; this is a Co-Simulation FMU") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetEventIndicators(c: fmi3Instance, _indicators: *mut fmi3Float64, _n: usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetEventIndicators", "Model Exchange is not implemented; this is a Co-Simulation FMU") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetContinuousStates(c: fmi3Instance, _states: *mut fmi3Float64, _n: usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetContinuousStates", "Model Exchange is not implemented; this is a Co-Simulation FMU") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetNominalsOfContinuousStates(c: fmi3Instance, _nominals: *mut fmi3Float64, _n: usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetNominalsOfContinuousStates", "Model Exchange is not implemented; this is a Co-Simulation FMU") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: fmi3Instance, _n: *mut usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetNumberOfEventIndicators", "Model Exchange is not implemented; this is a Co-Simulation FMU") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: fmi3Instance, _n: *mut usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetNumberOfContinuousStates", "Model Exchange is not implemented; this is a Co-Simulation FMU") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3GetOutputDerivatives(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: usize, _orders: *const fmi3Int32, _values: *mut fmi3Float64, _n_values: usize) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3GetOutputDerivatives", "maxOutputDerivativeOrder is 0") }
-            }
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi3ActivateModelPartition(c: fmi3Instance, _clock: fmi3ValueReference, _activation_time: fmi3Float64) -> fmi3Status {
-                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
-                unsafe { fmi3::unsupported::<$model>(c, "fmi3ActivateModelPartition", "Scheduled Execution is not implemented; this is a Co-Simulation FMU") }
-            }
+            $crate::__fmi3_unsupported!($model;
+                fmi3EnterEventMode() => "hasEventMode is false: the FMU has no Event Mode";
+                fmi3EnterStepMode(
+                ) => "the FMU has no Event Mode (hasEventMode = false): it is in Step Mode after fmi3ExitInitializationMode";
+                fmi3GetClock(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _values: *mut fmi3Clock,
+                ) => "the FMU has no clocks";
+                fmi3SetClock(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _values: *const fmi3Clock,
+                ) => "the FMU has no clocks";
+                fmi3GetNumberOfVariableDependencies(
+                    _vr: fmi3ValueReference,
+                    _n: *mut usize,
+                ) => "providesPerElementDependencies is false; the dependencies are in modelDescription.xml";
+                fmi3GetVariableDependencies(
+                    _dependent: fmi3ValueReference,
+                    _element_of_dependent: *mut usize,
+                    _independents: *mut fmi3ValueReference,
+                    _element_of_independents: *mut usize,
+                    _kinds: *mut fmi3DependencyKind,
+                    _n: usize,
+                ) => "providesPerElementDependencies is false; the dependencies are in modelDescription.xml";
+                fmi3GetDirectionalDerivative(
+                    _unknowns: *const fmi3ValueReference,
+                    _n_unknowns: usize,
+                    _knowns: *const fmi3ValueReference,
+                    _n_knowns: usize,
+                    _seed: *const fmi3Float64,
+                    _n_seed: usize,
+                    _sensitivity: *mut fmi3Float64,
+                    _n_sensitivity: usize,
+                ) => "providesDirectionalDerivatives is false";
+                fmi3GetAdjointDerivative(
+                    _unknowns: *const fmi3ValueReference,
+                    _n_unknowns: usize,
+                    _knowns: *const fmi3ValueReference,
+                    _n_knowns: usize,
+                    _seed: *const fmi3Float64,
+                    _n_seed: usize,
+                    _sensitivity: *mut fmi3Float64,
+                    _n_sensitivity: usize,
+                ) => "providesAdjointDerivatives is false";
+                fmi3EnterConfigurationMode() => "the FMU has no structural parameters, so no Configuration Mode";
+                fmi3ExitConfigurationMode() => "the FMU has no structural parameters, so no Configuration Mode";
+                fmi3GetIntervalDecimal(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _intervals: *mut fmi3Float64,
+                    _qualifiers: *mut fmi3IntervalQualifier,
+                ) => "the FMU has no clocks";
+                fmi3GetIntervalFraction(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _counters: *mut fmi3UInt64,
+                    _resolutions: *mut fmi3UInt64,
+                    _qualifiers: *mut fmi3IntervalQualifier,
+                ) => "the FMU has no clocks";
+                fmi3GetShiftDecimal(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _shifts: *mut fmi3Float64,
+                ) => "the FMU has no clocks";
+                fmi3GetShiftFraction(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _counters: *mut fmi3UInt64,
+                    _resolutions: *mut fmi3UInt64,
+                ) => "the FMU has no clocks";
+                fmi3SetIntervalDecimal(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _intervals: *const fmi3Float64,
+                ) => "the FMU has no clocks";
+                fmi3SetIntervalFraction(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _counters: *const fmi3UInt64,
+                    _resolutions: *const fmi3UInt64,
+                ) => "the FMU has no clocks";
+                fmi3SetShiftDecimal(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _shifts: *const fmi3Float64,
+                ) => "the FMU has no clocks";
+                fmi3SetShiftFraction(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _counters: *const fmi3UInt64,
+                    _resolutions: *const fmi3UInt64,
+                ) => "the FMU has no clocks";
+                fmi3EvaluateDiscreteStates() => "hasEventMode is false: discrete states are updated within fmi3DoStep";
+                fmi3UpdateDiscreteStates(
+                    _discrete_states_need_update: *mut fmi3Boolean,
+                    _terminate: *mut fmi3Boolean,
+                    _nominals_changed: *mut fmi3Boolean,
+                    _values_changed: *mut fmi3Boolean,
+                    _next_event_time_defined: *mut fmi3Boolean,
+                    _next_event_time: *mut fmi3Float64,
+                ) => "hasEventMode is false: discrete states are updated within fmi3DoStep";
+                fmi3EnterContinuousTimeMode() => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3CompletedIntegratorStep(
+                    _no_set_prior: fmi3Boolean,
+                    _enter_event_mode: *mut fmi3Boolean,
+                    _terminate: *mut fmi3Boolean,
+                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3SetTime(_time: fmi3Float64) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3SetContinuousStates(
+                    _states: *const fmi3Float64,
+                    _n: usize,
+                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3GetContinuousStateDerivatives(
+                    _derivatives: *mut fmi3Float64,
+                    _n: usize,
+                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3GetEventIndicators(
+                    _indicators: *mut fmi3Float64,
+                    _n: usize,
+                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3GetContinuousStates(
+                    _states: *mut fmi3Float64,
+                    _n: usize,
+                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3GetNominalsOfContinuousStates(
+                    _nominals: *mut fmi3Float64,
+                    _n: usize,
+                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3GetNumberOfEventIndicators(
+                    _n: *mut usize,
+                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3GetNumberOfContinuousStates(
+                    _n: *mut usize,
+                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3GetOutputDerivatives(
+                    _vr: *const fmi3ValueReference,
+                    _n: usize,
+                    _orders: *const fmi3Int32,
+                    _values: *mut fmi3Float64,
+                    _n_values: usize,
+                ) => "maxOutputDerivativeOrder is 0";
+                fmi3ActivateModelPartition(
+                    _clock: fmi3ValueReference,
+                    _activation_time: fmi3Float64,
+                ) => "Scheduled Execution is not implemented; this is a Co-Simulation FMU";
+            );
 
             /// Compile-time proof that every exported function has the exact type of the
             /// FMI 3.0 header's typedef (fmi-sys generates those from the headers). The
@@ -962,5 +795,54 @@ macro_rules! export_fmi3 {
                 pub const EXPORTED: usize = 75;
             }
         }
+    };
+}
+
+/// The Get/Set pairs of [`export_fmi3!`] for the value types no variable has.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __fmi3_absent_types {
+    ($model:ty; $($get:ident / $set:ident : $c_type:ty = $kind:literal,)*) => {
+        $(
+            #[no_mangle]
+            pub unsafe extern "C" fn $get(
+                c: fmi3Instance,
+                vr: *const fmi3ValueReference,
+                n: usize,
+                values: *mut $c_type,
+                n_values: usize,
+            ) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe { fmi3::get_absent::<$model, $c_type>(c, stringify!($get), $kind, vr, n, values, n_values) }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn $set(
+                c: fmi3Instance,
+                vr: *const fmi3ValueReference,
+                n: usize,
+                values: *const $c_type,
+                n_values: usize,
+            ) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe { fmi3::set_absent::<$model, $c_type>(c, stringify!($set), $kind, vr, n, values, n_values) }
+            }
+        )*
+    };
+}
+
+/// The functions of [`export_fmi3!`] whose capability the FMU does not declare: each
+/// returns fmi3Error with a log line saying which capability is missing, and touches no
+/// argument but the instance.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __fmi3_unsupported {
+    ($model:ty; $($name:ident ($($argument:ident : $c_type:ty),* $(,)?) => $why:literal;)*) => {
+        $(
+            #[no_mangle]
+            pub unsafe extern "C" fn $name(c: fmi3Instance, $($argument: $c_type),*) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded; no array is touched.
+                unsafe { fmi3::unsupported::<$model>(c, stringify!($name), $why) }
+            }
+        )*
     };
 }

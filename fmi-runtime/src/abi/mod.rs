@@ -177,7 +177,6 @@ unsafe fn text(p: *const c_char) -> Option<String> {
     Some(unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
 }
 
-
 // The calls whose C signatures agree between FMI 2.0 and FMI 3.0 up to the names of
 // their types: both macros forward to these with their `Api`.
 
@@ -413,11 +412,7 @@ pub unsafe fn get_fmu_state<M: FmuModel>(api: Api, c: *mut c_void, state: *mut *
 /// `c` is NULL or a live instance of `M`; `state` is only compared, never dereferenced.
 pub unsafe fn set_fmu_state<M: FmuModel>(api: Api, c: *mut c_void, state: *mut c_void) -> c_uint {
     // SAFETY: forwarded contract.
-    unsafe {
-        guarded::<M>(api, c, Call::SetFmuState.name(api), |i| {
-            i.set_fmu_state(state as usize)
-        })
-    }
+    unsafe { guarded::<M>(api, c, Call::SetFmuState.name(api), |i| i.set_fmu_state(state as usize)) }
 }
 
 /// # Safety
