@@ -1,7 +1,9 @@
 //! Messages to the master's logger: always with the format "%s" (so a '%' in a message is
 //! never interpreted), always with a declared category, and never through a NULL logger.
 
-use crate::types::{fmi2CallbackLogger, fmi2ComponentEnvironment, fmi3InstanceEnvironment, fmi3LogMessageCallback, Status};
+use crate::types::{
+    fmi2CallbackLogger, fmi2ComponentEnvironment, fmi3InstanceEnvironment, fmi3LogMessageCallback, Status,
+};
 use std::ffi::CString;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -322,7 +322,10 @@ fn each_version_answers_to_its_own_token_only() {
     let logger = || Logger::new_fmi3(None, std::ptr::null_mut(), "t", false);
     let refused = Instance::<Toy>::new(Api::Fmi3, "t", &guid(), None, logger());
     let message = refused.err().expect("the FMI 2.0 GUID is not an FMI 3.0 token");
-    assert!(message.starts_with("fmi3InstantiateCoSimulation: instantiationToken"), "{message}");
+    assert!(
+        message.starts_with("fmi3InstantiateCoSimulation: instantiationToken"),
+        "{message}"
+    );
     assert!(Instance::<Toy>::new(Api::Fmi3, "t", &token, None, logger()).is_ok());
 }
 
@@ -338,7 +341,10 @@ fn fmi3_time_is_value_reference_zero_and_cannot_be_set() {
     i.get(&[0], &mut t).unwrap();
     assert_eq!(t[0], 2.75);
     let refused = i.set(&[0], &[1.0]).unwrap_err().to_string();
-    assert!(refused.contains("fmi3SetFloat64") && refused.contains("`time`"), "{refused}");
+    assert!(
+        refused.contains("fmi3SetFloat64") && refused.contains("`time`"),
+        "{refused}"
+    );
     // FMI 2.0 has no such variable: vr 0 is simply unknown there.
     let mut fmi2 = initialized();
     let unknown = fmi2.get(&[0], &mut t).unwrap_err().to_string();
@@ -349,23 +355,41 @@ fn fmi3_time_is_value_reference_zero_and_cannot_be_set() {
 #[test]
 fn fmi3_enter_initialization_refuses_a_bad_experiment_as_a_whole() {
     let mut i = fresh_fmi3();
-    let e = i.enter_initialization_mode_with(None, 1.0, Some(0.5)).unwrap_err().to_string();
-    assert!(e.starts_with("fmi3EnterInitializationMode: stopTime = 0.5 is before startTime = 1"), "{e}");
+    let e = i
+        .enter_initialization_mode_with(None, 1.0, Some(0.5))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("fmi3EnterInitializationMode: stopTime = 0.5 is before startTime = 1"),
+        "{e}"
+    );
     assert_eq!(i.state(), MachineState::Instantiated);
     i.enter_initialization_mode_with(Some(1e-6), 1.0, None).unwrap();
     assert_eq!(i.state(), MachineState::InitializationMode);
-    assert!(i.enter_initialization_mode_with(None, 0.0, None).is_err(), "only from Instantiated");
+    assert!(
+        i.enter_initialization_mode_with(None, 0.0, None).is_err(),
+        "only from Instantiated"
+    );
 }
 
 #[test]
 fn messages_name_the_calls_types_and_states_of_the_instance_version() {
     let mut i = fresh_fmi3();
     let e = i.do_step(0.0, 0.1).unwrap_err().to_string();
-    assert_eq!(e, "fmi3DoStep: illegal call sequence, not allowed in state Instantiated");
+    assert_eq!(
+        e,
+        "fmi3DoStep: illegal call sequence, not allowed in state Instantiated"
+    );
     i.enter_initialization_mode_with(None, 0.0, None).unwrap();
     i.exit_initialization_mode().unwrap();
-    let e = i.enter_initialization_mode_with(None, 0.0, None).unwrap_err().to_string();
-    assert_eq!(e, "fmi3EnterInitializationMode: illegal call sequence, not allowed in state Step Mode");
+    let e = i
+        .enter_initialization_mode_with(None, 0.0, None)
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        e,
+        "fmi3EnterInitializationMode: illegal call sequence, not allowed in state Step Mode"
+    );
     let mut n = [0];
     let e = i.get(&[99], &mut n).unwrap_err().to_string();
     assert_eq!(e, "fmi3GetInt32: unknown Int32 value reference 99");
@@ -376,7 +400,10 @@ fn messages_name_the_calls_types_and_states_of_the_instance_version() {
 
     let mut i = initialized();
     let e = i.do_step(0.0, -1.0).unwrap_err().to_string();
-    assert_eq!(e, "fmi2DoStep: communicationStepSize = -1 at t = 0; it must be a positive finite number");
+    assert_eq!(
+        e,
+        "fmi2DoStep: communicationStepSize = -1 at t = 0; it must be a positive finite number"
+    );
     let e = i.set(&[1], &[f64::NAN]).unwrap_err().to_string();
     assert_eq!(e, "fmi2SetReal: `u` = NaN is not a finite number");
 }
