@@ -173,7 +173,10 @@ pub fn write_description_files<M: FmuModel>(dir: &std::path::Path) -> Result<(),
         dir,
         &[
             ("modelDescription.xml", md.to_xml()?),
-            ("documentation/index.html", model_description::to_html(&md, M::DOCUMENTATION)),
+            (
+                "documentation/index.html",
+                model_description::to_html(&md, M::DOCUMENTATION),
+            ),
         ],
     )
 }
@@ -257,6 +260,40 @@ pub fn describe_main<M: FmuModel>() -> std::process::ExitCode {
         Err(e) => {
             eprintln!("{}: cannot write the model description: {e}", M::MODEL_IDENTIFIER);
             std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod describe_args_tests {
+    use super::parse_describe_args;
+    use model_description::FmiVersion;
+    use std::path::PathBuf;
+
+    fn parse(args: &[&str]) -> Result<(PathBuf, FmiVersion), String> {
+        parse_describe_args(args.iter().map(|a| a.into()))
+    }
+
+    #[test]
+    fn a_folder_and_an_optional_version_in_either_order() {
+        assert_eq!(parse(&["out"]), Ok(("out".into(), FmiVersion::Fmi2)));
+        assert_eq!(parse(&["out", "--fmi", "3"]), Ok(("out".into(), FmiVersion::Fmi3)));
+        assert_eq!(parse(&["--fmi", "2", "out"]), Ok(("out".into(), FmiVersion::Fmi2)));
+        assert_eq!(parse(&["--fmi=3.0", "out"]), Ok(("out".into(), FmiVersion::Fmi3)));
+    }
+
+    #[test]
+    fn anything_else_is_refused_with_a_reason() {
+        for (args, reason) in [
+            (&[][..], "no output folder"),
+            (&["out", "--fmi"][..], "--fmi needs a version"),
+            (&["out", "--fmi", "1"][..], "--fmi takes 2 or 3, not `1`"),
+            (&["out", "--fmi", "3", "--fmi", "3"][..], "--fmi given twice"),
+            (&["out", "-v"][..], "unknown option `-v`"),
+            (&["a", "b"][..], "more than one output folder"),
+        ] {
+            let e = parse(args).expect_err(reason);
+            assert!(e.starts_with(reason), "{args:?}: {e}");
         }
     }
 }

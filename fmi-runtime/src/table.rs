@@ -499,8 +499,7 @@ impl<M: FmuModel> Table<M> {
             if v.value_reference == model_description::TIME_VALUE_REFERENCE {
                 problems.push(format!(
                     "{}: value reference {} is reserved for the FMI 3.0 independent variable `time`",
-                    v.name,
-                    v.value_reference
+                    v.name, v.value_reference
                 ));
             } else if let Some(first) = references.insert(v.value_reference, v.name.as_str()) {
                 problems.push(format!(
@@ -571,8 +570,14 @@ mod tests {
     fn check_refuses_a_value_reference_shared_across_types_and_zero() {
         let problems = Table::<Clashing>::new().check();
         assert_eq!(problems.len(), 2, "{problems:?}");
-        assert!(problems[0].starts_with("n: value reference 1 is also used by `x`"), "{problems:?}");
-        assert!(problems[1].starts_with("b: value reference 0 is reserved"), "{problems:?}");
+        assert!(
+            problems[0].starts_with("n: value reference 1 is also used by `x`"),
+            "{problems:?}"
+        );
+        assert!(
+            problems[1].starts_with("b: value reference 0 is reserved"),
+            "{problems:?}"
+        );
     }
 
     #[test]

@@ -24,9 +24,6 @@ const STATIONS: usize = 4;
 pub const MEASUREMENT_TERMINAL: &str = "measurements";
 pub const ACTUATOR_TERMINAL: &str = "actuatorForces";
 
-/// A row of a table of similar variables: name, value reference, unit, display unit,
-/// meaning and accessor.
-type Row<A> = (&'static str, u32, &'static str, Option<&'static str>, &'static str, A);
 type BodyOutput = fn(&PlantOutputs) -> f64;
 const STATION_NAMES: [&str; STATIONS] = ["front right", "front left", "rear right", "rear left"];
 
@@ -38,9 +35,8 @@ enum Bus {
     Study,
 }
 
-/// The body outputs: name, value reference, unit, display unit, bus, meaning and accessor.
-/// The variable table and the measurement terminal both read this list.
-fn body_outputs() -> [(
+/// A body output: name, value reference, unit, display unit, bus, meaning and accessor.
+type BodyRow = (
     &'static str,
     u32,
     &'static str,
@@ -48,7 +44,10 @@ fn body_outputs() -> [(
     Bus,
     &'static str,
     BodyOutput,
-); 9] {
+);
+
+/// The body outputs. The variable table and the measurement terminal both read this list.
+fn body_outputs() -> [BodyRow; 9] {
     [
         (
             "body.z",
