@@ -204,9 +204,10 @@ pub struct DefaultExperiment {
     pub step_size: f64,
 }
 
-/// The Co-Simulation capability flags that this project's FMUs declare. The first group
-/// is written in both versions (under the FMI 3.0 spelling where it differs), the last
-/// group only in FMI 3.0.
+/// The Co-Simulation capability flags that this project's FMUs declare. Both versions
+/// write the shared ones (FMI 3.0 spells some differently); canInterpolateInputs,
+/// canRunAsynchronuously and canNotUseMemoryManagementFunctions exist only in FMI 2.0,
+/// the fields from `provides_adjoint_derivatives` on only in FMI 3.0.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CoSimulationCapabilities {
     pub can_handle_variable_communication_step_size: bool,
