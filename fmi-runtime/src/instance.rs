@@ -124,7 +124,7 @@ const TIME_TOLERANCE: f64 = 1e-9;
 
 /// The value reference FMI 3.0 gives the independent variable `time`, which it requires
 /// in every model description; no variable of a table may use it.
-pub const TIME_VALUE_REFERENCE: u32 = 0;
+pub use model_description::TIME_VALUE_REFERENCE;
 
 pub struct Instance<M: FmuModel> {
     api: Api,
