@@ -36,7 +36,7 @@ fn figure(mut samples: Vec<f64>) -> Figure {
     }
 }
 
-/// ns per fmi2DoStep of FMU `side` alone, its inputs held at `held`.
+/// ns per DoStep (fmi2DoStep or fmi3DoStep) of FMU `side` alone, its inputs held at `held`.
 fn single(fmu: &Fmu, side: usize, held: &Port, steps: u64, h: f64) -> Result<f64> {
     let mut s = fmu.instantiate(ROLES[side], false)?;
     s.setup_experiment(0.0, Some(steps as f64 * h))?;
@@ -122,7 +122,11 @@ pub fn run(args: &BenchArgs, out: &mut impl Write) -> Result<()> {
             .map(|_| single(pair[side], side, &held[side], args.steps, h))
             .collect::<Result<_>>()?;
         let f = figure(samples);
-        let what = format!("fmi2DoStep, {} alone", ROLES[side]);
+        let call = match pair[side].fmi_version() {
+            crate::fmu::FmiVersion::Fmi2 => "fmi2DoStep",
+            crate::fmu::FmiVersion::Fmi3 => "fmi3DoStep",
+        };
+        let what = format!("{call}, {} alone", ROLES[side]);
         w(
             out,
             format!("  {what:<44}{:>10.1} ns/step   (median {:.1})", f.best, f.median),

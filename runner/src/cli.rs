@@ -12,8 +12,10 @@ usage: cosim-run [OPTIONS] --plant PLANT.fmu --controller CONTROLLER.fmu
        cosim-run [OPTIONS] PLANT.fmu CONTROLLER.fmu
        cosim-run bench [--plant P] [--controller C] [--steps N] [--step H] [--repeat R] [--stop-time T]
 
-Couples two FMI 2.0 Co-Simulation FMUs by equal names (every input of one whose
-name equals an output of the other), runs them fixed-step and reports metrics.
+Couples two Co-Simulation FMUs by equal names (every input of one whose name
+equals an output of the other), runs them fixed-step and reports metrics. Each
+FMU may be FMI 2.0 or FMI 3.0, as its modelDescription.xml says (fmiVersion);
+FMI 3.0 Float64, Int32 and Boolean connect to FMI 2.0 Real, Integer and Boolean.
 
 options:
   --plant PATH             first FMU (\"plant\")
@@ -34,7 +36,7 @@ options:
 
 bench (prints figures; defaults: dist/HeavyVehicle7Dof.fmu, dist/CfabcController.fmu,
 20000 steps of 0.001 s, best of 5, a 20 s coupled run):
-  ns per fmi2DoStep of each FMU alone (inputs held), ns per coupled step
+  ns per DoStep of each FMU alone (inputs held), ns per coupled step
   (get, set and DoStep of both), and the native runner's wall time and
   real-time factor for the whole run.";
 

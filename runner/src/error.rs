@@ -20,8 +20,26 @@ pub enum Error {
         source: fmi::Error,
     },
 
-    #[error("{}: FMI version {version} is not supported (only FMI 2.0)", path.display())]
+    #[error("{}: FMI version {version} is not supported (only FMI 2.0 and 3.0)", path.display())]
     UnsupportedVersion { path: PathBuf, version: String },
+
+    #[error("cannot {what} for {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        what: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+
+    #[error("cannot unzip {}: {source}", path.display())]
+    Archive {
+        path: PathBuf,
+        #[source]
+        source: zip::result::ZipError,
+    },
+
+    #[error("{}: invalid modelDescription.xml: {detail}", path.display())]
+    ModelDescription { path: PathBuf, detail: String },
 
     #[error("{}: not a Co-Simulation FMU (no <CoSimulation> element)", path.display())]
     NotCoSimulation { path: PathBuf },
@@ -46,22 +64,28 @@ pub enum Error {
     },
 
     #[error("invalid value '{value}' for {ty} variable '{name}'")]
-    BadValue {
+    BadValue { name: String, ty: String, value: String },
+
+    #[error(
+        "'{name}' is a {ty} variable; only Real, Integer, Enumeration and Boolean (FMI 2.0) or \
+         Float64, Int32 and Boolean scalars (FMI 3.0) can be {what}"
+    )]
+    UnsupportedType {
         name: String,
-        ty: &'static str,
-        value: String,
+        ty: String,
+        what: &'static str,
     },
 
-    #[error("'{name}' is a String variable; only Real, Integer, Enumeration and Boolean can be {what}")]
-    StringVariable { name: String, what: &'static str },
+    #[error("'{name}' is the independent variable of {fmu}; the CSV's time column carries it")]
+    IndependentVariable { name: String, fmu: String },
 
     #[error("cannot connect '{name}': the output of {from} is {from_ty}, the input of {to} is {to_ty}")]
     TypeMismatch {
         name: String,
         from: String,
-        from_ty: &'static str,
+        from_ty: String,
         to: String,
-        to_ty: &'static str,
+        to_ty: String,
     },
 
     #[error("cannot instantiate {fmu}: {detail}")]

@@ -1,20 +1,50 @@
-//! One FMI 2.0 Co-Simulation FMU: its variable table, and instances of it.
+//! One FMI 2.0 or FMI 3.0 Co-Simulation FMU: its variable table, and instances of it.
+//!
+//! The standard is chosen by the `fmiVersion` of the file's modelDescription.xml. Both
+//! are imported with rust-fmi (the `fmi` crate), which holds every `unsafe` call; for
+//! FMI 3.0 the runner reads the model description itself ([`crate::md3`]) because
+//! fmi-schema 0.8 cannot.
 
 use std::collections::HashMap;
 use std::ffi::CString;
+use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use fmi::fmi2::import::Fmi2Import;
-use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
-use fmi::fmi2::schema::{Causality, ScalarVariableElement, Variability};
+use fmi::fmi2::instance::{CoSimulation as _, Common as _, InstanceCS as Instance2};
+use fmi::fmi2::schema::{self as schema2, ScalarVariableElement};
 use fmi::fmi2::{Fmi2Error, Fmi2Res};
+use fmi::fmi3::import::Fmi3Import;
+use fmi::fmi3::instance::InstanceCS as Instance3;
+use fmi::fmi3::{CoSimulation as _, Common as _, Fmi3Error, Fmi3Model as _, Fmi3Res, GetSet as _};
 use fmi::import;
 use fmi::traits::FmiImport;
 
 use crate::error::{Error, Result};
 use crate::logcap;
+use crate::md3;
 
-/// The FMI 2.0 base type of a variable.
+/// The FMI standard of an FMU, from its modelDescription.xml.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FmiVersion {
+    Fmi2,
+    Fmi3,
+}
+
+impl FmiVersion {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FmiVersion::Fmi2 => "2.0",
+            FmiVersion::Fmi3 => "3.0",
+        }
+    }
+}
+
+/// How the runner exchanges a variable. FMI 2.0 Real, Integer, Boolean, String and
+/// Enumeration are themselves; FMI 3.0 Float64, Int32, Boolean and String scalars map
+/// onto Real, Integer, Boolean and String. Every other FMI 3.0 type (Float32, the other
+/// integer widths, Enumeration, Binary, Clock) and every array is `Other`: listed, never
+/// exchanged.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum VarType {
     Real,
@@ -22,6 +52,7 @@ pub enum VarType {
     Boolean,
     String,
     Enumeration,
+    Other,
 }
 
 impl VarType {
@@ -32,17 +63,19 @@ impl VarType {
             VarType::Boolean => "Boolean",
             VarType::String => "String",
             VarType::Enumeration => "Enumeration",
+            VarType::Other => "other",
         }
     }
 
-    /// The FMI get/set function family that carries the type (Enumerations travel
-    /// as Integers); None for String, which the runner does not exchange.
+    /// The FMI get/set function family that carries the type (FMI 2.0 Enumerations
+    /// travel as Integers); None for String and Other, which the runner does not
+    /// exchange per step.
     pub fn kind(self) -> Option<Kind> {
         match self {
             VarType::Real => Some(Kind::Real),
             VarType::Integer | VarType::Enumeration => Some(Kind::Integer),
             VarType::Boolean => Some(Kind::Boolean),
-            VarType::String => None,
+            VarType::String | VarType::Other => None,
         }
     }
 }
@@ -55,12 +88,88 @@ pub enum Kind {
     Boolean,
 }
 
-/// One ScalarVariable of the model description.
+/// Causality of a variable, for both standards.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Causality {
+    Parameter,
+    CalculatedParameter,
+    StructuralParameter,
+    Input,
+    Output,
+    Local,
+    Independent,
+}
+
+impl std::fmt::Display for Causality {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Causality::Parameter => "parameter",
+            Causality::CalculatedParameter => "calculatedParameter",
+            Causality::StructuralParameter => "structuralParameter",
+            Causality::Input => "input",
+            Causality::Output => "output",
+            Causality::Local => "local",
+            Causality::Independent => "independent",
+        })
+    }
+}
+
+/// Variability of a variable, for both standards.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variability {
+    Constant,
+    Fixed,
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+impl std::fmt::Display for Variability {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Variability::Constant => "constant",
+            Variability::Fixed => "fixed",
+            Variability::Tunable => "tunable",
+            Variability::Discrete => "discrete",
+            Variability::Continuous => "continuous",
+        })
+    }
+}
+
+impl From<&schema2::Causality> for Causality {
+    fn from(c: &schema2::Causality) -> Self {
+        match c {
+            schema2::Causality::Parameter => Causality::Parameter,
+            schema2::Causality::CalculatedParameter => Causality::CalculatedParameter,
+            schema2::Causality::Input => Causality::Input,
+            schema2::Causality::Output => Causality::Output,
+            schema2::Causality::Local => Causality::Local,
+            schema2::Causality::Independent => Causality::Independent,
+        }
+    }
+}
+
+impl From<schema2::Variability> for Variability {
+    fn from(v: schema2::Variability) -> Self {
+        match v {
+            schema2::Variability::Constant => Variability::Constant,
+            schema2::Variability::Fixed => Variability::Fixed,
+            schema2::Variability::Tunable => Variability::Tunable,
+            schema2::Variability::Discrete => Variability::Discrete,
+            schema2::Variability::Continuous => Variability::Continuous,
+        }
+    }
+}
+
+/// One variable of the model description.
 #[derive(Clone, Debug)]
 pub struct Variable {
     pub name: String,
     pub vr: u32,
     pub ty: VarType,
+    /// The type as the model description writes it (`Real`, `Float64`, `Int32[]`, ...),
+    /// for messages.
+    pub type_name: String,
     pub causality: Causality,
     pub variability: Variability,
 }
@@ -74,18 +183,23 @@ impl Variable {
         self.causality == Causality::Input
     }
 
-    /// Whether a start value may be set before initialization (FMI 2.0 table of
-    /// allowed calls: inputs and non-constant parameters).
+    /// Whether a start value may be set before initialization (FMI 2.0 and 3.0 tables
+    /// of allowed calls: inputs and non-constant parameters).
     pub fn is_settable(&self) -> bool {
         matches!(self.causality, Causality::Parameter | Causality::Input) && self.variability != Variability::Constant
     }
+}
+
+enum Import {
+    Fmi2(Fmi2Import),
+    Fmi3(Fmi3Import),
 }
 
 /// An imported FMU. The import owns the unzipped directory, which is deleted when
 /// it is dropped; instances borrow the `Fmu` so they cannot outlive it.
 pub struct Fmu {
     path: PathBuf,
-    import: Fmi2Import,
+    import: Import,
     model_identifier: String,
     variables: Vec<Variable>,
     by_name: HashMap<String, usize>,
@@ -97,14 +211,25 @@ impl std::fmt::Debug for Fmu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Fmu")
             .field("path", &self.path)
+            .field("fmi_version", &self.fmi_version())
             .field("model_identifier", &self.model_identifier)
             .field("variables", &self.variables.len())
             .finish()
     }
 }
 
+/// What a loader hands to [`Fmu::new`].
+struct Loaded {
+    import: Import,
+    model_identifier: String,
+    variables: Vec<Variable>,
+    default_stop: Option<f64>,
+    default_step: Option<f64>,
+}
+
 impl Fmu {
-    /// Unzips and reads an FMI 2.0 Co-Simulation FMU.
+    /// Unzips and reads an FMI 2.0 or FMI 3.0 Co-Simulation FMU, whichever its
+    /// modelDescription.xml declares.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         if !path.is_file() {
@@ -114,55 +239,45 @@ impl Fmu {
             path: path.clone(),
             source,
         };
-        // Peek first: the FMI 2.0 parser's error on an FMI 3.0 file does not say so.
+        // Peek first: each standard's parser fails on the other's file without saying so.
         let peek = import::peek_descr_path(&path).map_err(load_err)?;
-        if !peek.fmi_version.trim().starts_with("2.") {
+        let version = peek.fmi_version.trim();
+        let loaded = if version.starts_with("2.") {
+            load_fmi2(&path)?
+        } else if version.starts_with("3.") {
+            load_fmi3(&path)?
+        } else {
             return Err(Error::UnsupportedVersion {
                 path,
                 version: peek.fmi_version,
             });
-        }
-        let import: Fmi2Import = import::from_path(&path).map_err(load_err)?;
-        let md = import.model_description();
-        let Some(cs) = md.co_simulation.as_ref() else {
-            return Err(Error::NotCoSimulation { path });
         };
-        let model_identifier = cs.model_identifier.clone();
-        let variables: Vec<Variable> = md
-            .model_variables
+        let by_name = loaded
             .variables
             .iter()
-            .map(|sv| Variable {
-                name: sv.name.clone(),
-                vr: sv.value_reference,
-                ty: match sv.elem {
-                    ScalarVariableElement::Real(_) => VarType::Real,
-                    ScalarVariableElement::Integer(_) => VarType::Integer,
-                    ScalarVariableElement::Boolean(_) => VarType::Boolean,
-                    ScalarVariableElement::String => VarType::String,
-                    ScalarVariableElement::Enumeration => VarType::Enumeration,
-                },
-                causality: sv.causality.clone(),
-                variability: sv.variability.unwrap_or_default(),
-            })
+            .enumerate()
+            .map(|(i, v)| (v.name.clone(), i))
             .collect();
-        let by_name = variables.iter().enumerate().map(|(i, v)| (v.name.clone(), i)).collect();
-        let de = md.default_experiment.as_ref();
-        let default_stop = de.and_then(|d| d.stop_time);
-        let default_step = de.and_then(|d| d.step_size);
         Ok(Fmu {
             path,
-            import,
-            model_identifier,
-            variables,
+            import: loaded.import,
+            model_identifier: loaded.model_identifier,
+            variables: loaded.variables,
             by_name,
-            default_stop,
-            default_step,
+            default_stop: loaded.default_stop,
+            default_step: loaded.default_step,
         })
     }
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    pub fn fmi_version(&self) -> FmiVersion {
+        match self.import {
+            Import::Fmi2(_) => FmiVersion::Fmi2,
+            Import::Fmi3(_) => FmiVersion::Fmi3,
+        }
     }
 
     pub fn model_identifier(&self) -> &str {
@@ -195,24 +310,164 @@ impl Fmu {
         self.default_step
     }
 
-    /// A new Co-Simulation instance playing `role` ("plant", "controller").
+    /// A new Co-Simulation instance playing `role` ("plant", "controller"). FMI 3.0
+    /// instances are created without Event Mode, early return or intermediate update.
     pub fn instantiate(&self, role: &str, logging_on: bool) -> Result<Slave<'_>> {
         let label = format!("{role} {}", self.model_identifier);
         let instance_name = logcap::unique_name(role);
-        match self.import.instantiate_cs(&instance_name, false, logging_on) {
-            Ok(inst) => Ok(Slave {
-                fmu: self,
-                label,
-                instance_name,
-                inst,
-            }),
-            Err(e) => {
-                let detail = format!("{e} ({})", logcap::last_problem(&instance_name));
-                logcap::forget(&instance_name);
-                Err(Error::Instantiate { fmu: label, detail })
+        let fail = |detail: String| {
+            logcap::forget(&instance_name);
+            Err(Error::Instantiate {
+                fmu: label.clone(),
+                detail,
+            })
+        };
+        let inst = match &self.import {
+            Import::Fmi2(import) => match import.instantiate_cs(&instance_name, false, logging_on) {
+                Ok(inst) => Inst::Fmi2(Box::new(inst)),
+                Err(e) => return fail(format!("{e} ({})", logcap::last_problem(&instance_name))),
+            },
+            Import::Fmi3(import) => {
+                // The FMI 3.0 logger callback names no instance: attribute by calling thread.
+                logcap::calling(&instance_name);
+                match import.instantiate_cs(&instance_name, false, logging_on, false, false, &[]) {
+                    Ok(inst) => Inst::Fmi3(Box::new(inst)),
+                    Err(e) => return fail(format!("{e} ({})", logcap::last_problem(&instance_name))),
+                }
             }
+        };
+        Ok(Slave {
+            fmu: self,
+            label,
+            instance_name,
+            inst,
+            experiment: (0.0, None),
+            scratch: Vec::new(),
+        })
+    }
+}
+
+fn load_fmi2(path: &Path) -> Result<Loaded> {
+    let import: Fmi2Import = import::from_path(path).map_err(|source| Error::Load {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let md = import.model_description();
+    let Some(cs) = md.co_simulation.as_ref() else {
+        return Err(Error::NotCoSimulation { path: path.into() });
+    };
+    let model_identifier = cs.model_identifier.clone();
+    let variables = md
+        .model_variables
+        .variables
+        .iter()
+        .map(|sv| {
+            let ty = match sv.elem {
+                ScalarVariableElement::Real(_) => VarType::Real,
+                ScalarVariableElement::Integer(_) => VarType::Integer,
+                ScalarVariableElement::Boolean(_) => VarType::Boolean,
+                ScalarVariableElement::String => VarType::String,
+                ScalarVariableElement::Enumeration => VarType::Enumeration,
+            };
+            Variable {
+                name: sv.name.clone(),
+                vr: sv.value_reference,
+                ty,
+                type_name: ty.as_str().to_owned(),
+                causality: (&sv.causality).into(),
+                variability: sv.variability.unwrap_or_default().into(),
+            }
+        })
+        .collect();
+    let de = md.default_experiment.as_ref();
+    Ok(Loaded {
+        default_stop: de.and_then(|d| d.stop_time),
+        default_step: de.and_then(|d| d.step_size),
+        import: Import::Fmi2(import),
+        model_identifier,
+        variables,
+    })
+}
+
+fn load_fmi3(path: &Path) -> Result<Loaded> {
+    let io = |what: &'static str| {
+        move |source| Error::Io {
+            path: path.to_path_buf(),
+            what,
+            source,
+        }
+    };
+    let file = File::open(path).map_err(io("open"))?;
+    let mut archive = zip::ZipArchive::new(file).map_err(|source| Error::Archive {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let dir = tempfile::Builder::new()
+        .prefix("cosim-run-")
+        .tempdir()
+        .map_err(io("create a directory to unzip"))?;
+    archive.extract(dir.path()).map_err(|source| Error::Archive {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let bad = |detail: String| Error::ModelDescription {
+        path: path.to_path_buf(),
+        detail,
+    };
+    // rust-fmi passes the resource directory as a UTF-8 string.
+    if dir.path().to_str().is_none() {
+        return Err(io("unzip into a UTF-8 path")(std::io::Error::other(format!(
+            "the temporary directory {} is not valid UTF-8",
+            dir.path().display()
+        ))));
+    }
+    let xml =
+        std::fs::read_to_string(dir.path().join("modelDescription.xml")).map_err(io("read modelDescription.xml"))?;
+    let md = md3::parse(&xml).map_err(bad)?;
+    let Some(model_identifier) = md.co_simulation.clone() else {
+        return Err(Error::NotCoSimulation { path: path.into() });
+    };
+    if md.instantiation_token.contains('\0') || model_identifier.contains('\0') {
+        return Err(bad(
+            "the instantiationToken or modelIdentifier contains a NUL character".into(),
+        ));
+    }
+    let mut seen = HashMap::new();
+    for v in &md.variables {
+        if let Some(first) = seen.insert(v.vr, &v.name) {
+            return Err(bad(format!(
+                "variables '{first}' and '{}' share the value reference {}",
+                v.name, v.vr
+            )));
         }
     }
+    let variables = md
+        .variables
+        .iter()
+        .map(|v| Variable {
+            name: v.name.clone(),
+            vr: v.vr,
+            ty: v.var_type(),
+            type_name: if v.array {
+                format!("{}[]", v.element)
+            } else {
+                v.element.to_owned()
+            },
+            causality: v.causality,
+            variability: v.variability,
+        })
+        .collect();
+    let import = Fmi3Import::new(dir, &md3::minimal_xml(&md, &model_identifier)).map_err(|source| Error::Load {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(Loaded {
+        import: Import::Fmi3(import),
+        model_identifier,
+        variables,
+        default_stop: md.stop_time,
+        default_step: md.step_size,
+    })
 }
 
 /// A parsed start value, typed for its setter.
@@ -225,15 +480,15 @@ pub enum Value {
 }
 
 impl Value {
-    /// Parses `text` for a variable of type `ty`.
-    pub fn parse(name: &str, ty: VarType, text: &str) -> Result<Value> {
+    /// Parses `text` as a start value of `v`.
+    pub fn parse(v: &Variable, text: &str) -> Result<Value> {
         let bad = || Error::BadValue {
-            name: name.to_owned(),
-            ty: ty.as_str(),
+            name: v.name.clone(),
+            ty: v.type_name.clone(),
             value: text.to_owned(),
         };
         let t = text.trim();
-        match ty {
+        match v.ty {
             VarType::Real => match t.parse::<f64>() {
                 Ok(x) if x.is_finite() => Ok(Value::Real(x)),
                 _ => Err(bad()),
@@ -246,22 +501,93 @@ impl Value {
             },
             VarType::String if !text.contains('\0') => Ok(Value::String(text.to_owned())),
             VarType::String => Err(bad()),
+            VarType::Other => Err(Error::UnsupportedType {
+                name: v.name.clone(),
+                ty: v.type_name.clone(),
+                what: "set",
+            }),
         }
     }
 }
 
-/// A live instance. Dropping it frees the instance (fmi2FreeInstance).
+/// Boxed: each carries its library's whole function table.
+enum Inst {
+    Fmi2(Box<Instance2>),
+    Fmi3(Box<Instance3>),
+}
+
+/// A live instance. Dropping it frees the instance (fmi2FreeInstance / fmi3FreeInstance).
 pub struct Slave<'f> {
     fmu: &'f Fmu,
     label: String,
     instance_name: String,
-    inst: InstanceCS,
+    inst: Inst,
+    /// (start, stop) of [`Slave::setup_experiment`], for fmi3EnterInitializationMode.
+    experiment: (f64, Option<f64>),
+    /// FMI 2.0 Booleans are C ints: the conversion buffer, sized once.
+    scratch: Vec<i32>,
 }
 
 impl Drop for Slave<'_> {
     fn drop(&mut self) {
         logcap::forget(&self.instance_name);
     }
+}
+
+/// The status of one FMI call, from either standard, as the runner judges it.
+enum Outcome {
+    Ok,
+    Failed(String),
+}
+
+impl From<std::result::Result<Fmi2Res, Fmi2Error>> for Outcome {
+    fn from(r: std::result::Result<Fmi2Res, Fmi2Error>) -> Self {
+        match r {
+            Ok(Fmi2Res::OK) | Ok(Fmi2Res::Warning) => Outcome::Ok,
+            // Asynchronous stepping is never requested, so Pending is a protocol error.
+            Ok(Fmi2Res::Pending) => Outcome::Failed("Pending (asynchronous DoStep is not supported)".to_owned()),
+            Err(e) => Outcome::Failed(e.to_string()),
+        }
+    }
+}
+
+impl From<std::result::Result<(), Fmi2Error>> for Outcome {
+    fn from(r: std::result::Result<(), Fmi2Error>) -> Self {
+        r.map(|()| Fmi2Res::OK).into()
+    }
+}
+
+impl From<std::result::Result<Fmi3Res, Fmi3Error>> for Outcome {
+    fn from(r: std::result::Result<Fmi3Res, Fmi3Error>) -> Self {
+        match r {
+            Ok(Fmi3Res::OK) | Ok(Fmi3Res::Warning) => Outcome::Ok,
+            Err(e) => Outcome::Failed(e.to_string()),
+        }
+    }
+}
+
+impl From<std::result::Result<(), Fmi3Error>> for Outcome {
+    fn from(r: std::result::Result<(), Fmi3Error>) -> Self {
+        r.map(|()| Fmi3Res::OK).into()
+    }
+}
+
+/// `$call` is the FMI 2.0 or FMI 3.0 function name, chosen by the instance's standard.
+macro_rules! call {
+    ($self:ident, $names:expr, $time:expr, |$i2:ident| $e2:expr, |$i3:ident| $e3:expr) => {{
+        let names: [&'static str; 2] = $names;
+        match &mut $self.inst {
+            Inst::Fmi2($i2) => {
+                let outcome: Outcome = $e2.into();
+                $self.check(names[0], $time, outcome)
+            }
+            Inst::Fmi3($i3) => {
+                logcap::calling(&$self.instance_name);
+                let outcome: Outcome = $e3.into();
+                $self.check(names[1], $time, outcome)
+            }
+        }
+    }};
 }
 
 impl<'f> Slave<'f> {
@@ -274,109 +600,215 @@ impl<'f> Slave<'f> {
         &self.label
     }
 
-    fn check(&self, call: &'static str, time: Option<f64>, r: Result<Fmi2Res, Fmi2Error>) -> Result<()> {
-        let status = match r {
-            Ok(Fmi2Res::OK) | Ok(Fmi2Res::Warning) => return Ok(()),
-            // Asynchronous stepping is never requested, so Pending is a protocol error.
-            Ok(Fmi2Res::Pending) => "Pending (asynchronous DoStep is not supported)".to_owned(),
-            Err(e) => e.to_string(),
-        };
-        Err(Error::Fmi {
+    fn check(&self, call: &'static str, time: Option<f64>, outcome: Outcome) -> Result<()> {
+        match outcome {
+            Outcome::Ok => Ok(()),
+            Outcome::Failed(status) => Err(self.failure(call, time, status)),
+        }
+    }
+
+    fn failure(&self, call: &'static str, time: Option<f64>, status: String) -> Error {
+        Error::Fmi {
             fmu: self.label.clone(),
             call,
             status,
             time,
             detail: logcap::last_problem(&self.instance_name),
-        })
+        }
     }
 
+    /// FMI 2.0: fmi2SetupExperiment (no tolerance). FMI 3.0 has no such call: the
+    /// experiment is passed on by [`Slave::enter_initialization_mode`].
     pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Result<()> {
-        let r = self.inst.setup_experiment(None, start, stop);
-        self.check("fmi2SetupExperiment", None, r)
+        self.experiment = (start, stop);
+        match &mut self.inst {
+            Inst::Fmi2(i) => {
+                let outcome = i.setup_experiment(None, start, stop).into();
+                self.check("fmi2SetupExperiment", None, outcome)
+            }
+            Inst::Fmi3(_) => Ok(()),
+        }
     }
 
+    /// fmi2EnterInitializationMode, or fmi3EnterInitializationMode(no tolerance, start,
+    /// stop) with the experiment of [`Slave::setup_experiment`].
     pub fn enter_initialization_mode(&mut self) -> Result<()> {
-        let r = self.inst.enter_initialization_mode();
-        self.check("fmi2EnterInitializationMode", None, r)
+        let (start, stop) = self.experiment;
+        call!(
+            self,
+            ["fmi2EnterInitializationMode", "fmi3EnterInitializationMode"],
+            None,
+            |i| i.enter_initialization_mode(),
+            |i| i.enter_initialization_mode(None, start, stop)
+        )
     }
 
+    /// Leaves Initialization Mode; an FMI 3.0 instance without Event Mode is then in
+    /// Step Mode (fmi3EnterStepMode is never called).
     pub fn exit_initialization_mode(&mut self) -> Result<()> {
-        let r = self.inst.exit_initialization_mode();
-        self.check("fmi2ExitInitializationMode", None, r)
+        call!(
+            self,
+            ["fmi2ExitInitializationMode", "fmi3ExitInitializationMode"],
+            None,
+            |i| i.exit_initialization_mode(),
+            |i| i.exit_initialization_mode()
+        )
     }
 
     pub fn terminate(&mut self) -> Result<()> {
-        let r = self.inst.terminate();
-        self.check("fmi2Terminate", None, r)
+        call!(self, ["fmi2Terminate", "fmi3Terminate"], None, |i| i.terminate(), |i| i
+            .terminate())
     }
 
     /// Sets one variable (used for start values, not in the stepping loop).
     pub fn set_value(&mut self, vr: u32, value: &Value) -> Result<()> {
         let vrs = [vr];
         match value {
-            Value::Real(x) => {
-                let r = self.inst.set_real(&vrs, &[*x]);
-                self.check("fmi2SetReal", None, r)
-            }
-            Value::Integer(i) => {
-                let r = self.inst.set_integer(&vrs, &[*i]);
-                self.check("fmi2SetInteger", None, r)
-            }
-            Value::Boolean(b) => {
-                let r = self.inst.set_boolean(&vrs, &[i32::from(*b)]);
-                self.check("fmi2SetBoolean", None, r)
-            }
+            Value::Real(x) => call!(
+                self,
+                ["fmi2SetReal", "fmi3SetFloat64"],
+                None,
+                |i| i.set_real(&vrs, &[*x]),
+                |i| i.set_float64(&vrs, &[*x])
+            ),
+            Value::Integer(n) => call!(
+                self,
+                ["fmi2SetInteger", "fmi3SetInt32"],
+                None,
+                |i| i.set_integer(&vrs, &[*n]),
+                |i| i.set_int32(&vrs, &[*n])
+            ),
+            Value::Boolean(b) => call!(
+                self,
+                ["fmi2SetBoolean", "fmi3SetBoolean"],
+                None,
+                |i| i.set_boolean(&vrs, &[i32::from(*b)]),
+                |i| i.set_boolean(&vrs, &[*b])
+            ),
             Value::String(s) => {
                 // Value::parse rejects interior NULs, so this cannot fail; map it anyway.
                 let c = CString::new(s.as_str()).map_err(|_| Error::BadValue {
                     name: format!("value reference {vr}"),
-                    ty: "String",
+                    ty: "String".into(),
                     value: s.clone(),
                 })?;
-                let status = match self.inst.set_string(&vrs, &[c]) {
-                    Ok(()) => Ok(Fmi2Res::OK),
-                    Err(e) => Err(e),
-                };
-                self.check("fmi2SetString", None, status)
+                let values = [c];
+                call!(
+                    self,
+                    ["fmi2SetString", "fmi3SetString"],
+                    None,
+                    |i| i.set_string(&vrs, &values),
+                    |i| i.set_string(&vrs, &values)
+                )
             }
         }
     }
 
+    /// One communication step from `t` to `t + h`. An FMI 3.0 FMU that asks to
+    /// terminate or returns early (never allowed here) ends the run with an error.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
-        let r = self.inst.do_step(t, h, true);
-        self.check("fmi2DoStep", Some(t), r)
+        match &mut self.inst {
+            Inst::Fmi2(i) => {
+                let outcome = i.do_step(t, h, true).into();
+                self.check("fmi2DoStep", Some(t), outcome)
+            }
+            Inst::Fmi3(i) => {
+                logcap::calling(&self.instance_name);
+                let (mut event_needed, mut terminate, mut early, mut last) = (false, false, false, t);
+                let outcome = i
+                    .do_step(t, h, true, &mut event_needed, &mut terminate, &mut early, &mut last)
+                    .into();
+                self.check("fmi3DoStep", Some(t), outcome)?;
+                // eventHandlingNeeded has no meaning without Event Mode (eventModeUsed = false).
+                if terminate {
+                    return Err(self.failure("fmi3DoStep", Some(t), "OK with terminateSimulation = true".into()));
+                }
+                if early {
+                    return Err(self.failure(
+                        "fmi3DoStep",
+                        Some(t),
+                        format!("an early return at t = {last} s although earlyReturnAllowed = false"),
+                    ));
+                }
+                Ok(())
+            }
+        }
     }
 
     /// Reads every value of `port` (one call per value family).
     pub fn get(&mut self, port: &mut Port, time: f64) -> Result<()> {
+        let t = Some(time);
         if !port.real_vr.is_empty() {
-            let r = self.inst.get_real(&port.real_vr, &mut port.real);
-            self.check("fmi2GetReal", Some(time), r)?;
+            call!(
+                self,
+                ["fmi2GetReal", "fmi3GetFloat64"],
+                t,
+                |i| i.get_real(&port.real_vr, &mut port.real),
+                |i| i.get_float64(&port.real_vr, &mut port.real)
+            )?;
         }
         if !port.int_vr.is_empty() {
-            let r = self.inst.get_integer(&port.int_vr, &mut port.int);
-            self.check("fmi2GetInteger", Some(time), r)?;
+            call!(
+                self,
+                ["fmi2GetInteger", "fmi3GetInt32"],
+                t,
+                |i| i.get_integer(&port.int_vr, &mut port.int),
+                |i| i.get_int32(&port.int_vr, &mut port.int)
+            )?;
         }
         if !port.bool_vr.is_empty() {
-            let r = self.inst.get_boolean(&port.bool_vr, &mut port.boolean);
-            self.check("fmi2GetBoolean", Some(time), r)?;
+            let scratch = &mut self.scratch;
+            scratch.resize(port.boolean.len(), 0);
+            call!(
+                self,
+                ["fmi2GetBoolean", "fmi3GetBoolean"],
+                t,
+                |i| i.get_boolean(&port.bool_vr, scratch),
+                |i| i.get_boolean(&port.bool_vr, &mut port.boolean)
+            )?;
+            if let Inst::Fmi2(_) = self.inst {
+                for (b, &c) in port.boolean.iter_mut().zip(&self.scratch) {
+                    *b = c != 0;
+                }
+            }
         }
         Ok(())
     }
 
     /// Writes every value of `port` (one call per value family).
     pub fn set(&mut self, port: &Port, time: f64) -> Result<()> {
+        let t = Some(time);
         if !port.real_vr.is_empty() {
-            let r = self.inst.set_real(&port.real_vr, &port.real);
-            self.check("fmi2SetReal", Some(time), r)?;
+            call!(
+                self,
+                ["fmi2SetReal", "fmi3SetFloat64"],
+                t,
+                |i| i.set_real(&port.real_vr, &port.real),
+                |i| i.set_float64(&port.real_vr, &port.real)
+            )?;
         }
         if !port.int_vr.is_empty() {
-            let r = self.inst.set_integer(&port.int_vr, &port.int);
-            self.check("fmi2SetInteger", Some(time), r)?;
+            call!(
+                self,
+                ["fmi2SetInteger", "fmi3SetInt32"],
+                t,
+                |i| i.set_integer(&port.int_vr, &port.int),
+                |i| i.set_int32(&port.int_vr, &port.int)
+            )?;
         }
         if !port.bool_vr.is_empty() {
-            let r = self.inst.set_boolean(&port.bool_vr, &port.boolean);
-            self.check("fmi2SetBoolean", Some(time), r)?;
+            if let Inst::Fmi2(_) = self.inst {
+                self.scratch.clear();
+                self.scratch.extend(port.boolean.iter().map(|&b| i32::from(b)));
+            }
+            let scratch = &self.scratch;
+            call!(
+                self,
+                ["fmi2SetBoolean", "fmi3SetBoolean"],
+                t,
+                |i| i.set_boolean(&port.bool_vr, scratch),
+                |i| i.set_boolean(&port.bool_vr, &port.boolean)
+            )?;
         }
         Ok(())
     }
@@ -398,7 +830,7 @@ pub struct Port {
     int_vr: Vec<u32>,
     int: Vec<i32>,
     bool_vr: Vec<u32>,
-    boolean: Vec<i32>,
+    boolean: Vec<bool>,
 }
 
 impl Port {
@@ -413,7 +845,7 @@ impl Port {
                 (&mut self.int_vr, self.int.len() - 1)
             }
             Kind::Boolean => {
-                self.boolean.push(0);
+                self.boolean.push(false);
                 (&mut self.bool_vr, self.boolean.len() - 1)
             }
         };
@@ -434,7 +866,7 @@ impl Port {
         match slot.kind {
             Kind::Real => self.real[slot.index],
             Kind::Integer => f64::from(self.int[slot.index]),
-            Kind::Boolean => f64::from(i32::from(self.boolean[slot.index] != 0)),
+            Kind::Boolean => f64::from(u8::from(self.boolean[slot.index])),
         }
     }
 
@@ -444,7 +876,7 @@ impl Port {
             Kind::Real => self.real[slot.index] = x,
             // Only ever fed values read from an Integer or Boolean port, so exact.
             Kind::Integer => self.int[slot.index] = x as i32,
-            Kind::Boolean => self.boolean[slot.index] = i32::from(x != 0.0),
+            Kind::Boolean => self.boolean[slot.index] = x != 0.0,
         }
     }
 

@@ -1,4 +1,4 @@
-//! A native batch master for two FMI 2.0 Co-Simulation FMUs.
+//! A native batch master for two FMI 2.0 or FMI 3.0 Co-Simulation FMUs, in any mix.
 //!
 //! [`Fmu::load`] imports an FMU with the `fmi` crate (rust-fmi), [`sim::run`]
 //! couples two of them by equal names and steps them with the fixed algorithm
@@ -23,11 +23,12 @@ pub mod cli;
 pub mod error;
 pub mod fmu;
 pub mod logcap;
+pub mod md3;
 pub mod metrics;
 pub mod output;
 pub mod sim;
 
 pub use error::{Error, Result};
-pub use fmu::{Fmu, VarType};
+pub use fmu::{FmiVersion, Fmu, VarType};
 pub use metrics::Metrics;
 pub use sim::{run, Connection, RunConfig, RunResult};

@@ -1,12 +1,19 @@
 //! Routes FMU log messages to the run that owns the instance.
 //!
 //! The `fmi` crate gives every instance the same C logger, which forwards each
-//! message to the global `log` facade with the instance name as target and
-//! module path "logger". We keep the last few messages per instance name, so an
-//! error can quote what the FMU said, and echo them on stderr when asked.
-//! Instance names carry a process-wide counter, so parallel runs (the test
-//! harness uses threads) never read each other's messages.
+//! message to the global `log` facade. For FMI 2.0 the record's target is the
+//! instance name and its module path "logger". The FMI 3.0 callback gets no
+//! instance name (rust-fmi passes no instance environment either): its records
+//! have module path "fmu" and the log category as target, so they are attributed
+//! to the instance the calling thread last named with [`calling`] (an FMU logs
+//! from within the call that the master makes on that thread).
+//!
+//! We keep the last few messages per instance name, so an error can quote what
+//! the FMU said, and echo them on stderr when asked. Instance names carry a
+//! process-wide counter, so parallel runs (the test harness uses threads) never
+//! read each other's messages.
 
+use std::cell::RefCell;
 use std::collections::{HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Mutex, MutexGuard, Once};
@@ -18,6 +25,24 @@ static ECHO: AtomicBool = AtomicBool::new(false);
 static NEXT_ID: AtomicU64 = AtomicU64::new(1);
 static MESSAGES: Mutex<Option<HashMap<String, VecDeque<Message>>>> = Mutex::new(None);
 static INSTALL: Once = Once::new();
+
+thread_local! {
+    /// The FMI 3.0 instance this thread is calling into.
+    static CALLER: RefCell<String> = const { RefCell::new(String::new()) };
+}
+
+/// Names the FMI 3.0 instance the current thread is about to call, so that what it
+/// logs during the call is kept under its name. Allocates only when a name is longer
+/// than any before.
+pub fn calling(instance: &str) {
+    CALLER.with(|c| {
+        let mut c = c.borrow_mut();
+        if *c != instance {
+            c.clear();
+            c.push_str(instance);
+        }
+    });
+}
 
 #[derive(Clone, Debug)]
 struct Message {
@@ -34,18 +59,17 @@ impl log::Log for Capture {
 
     fn log(&self, record: &log::Record) {
         // The fmi crate's own trace messages are not FMU output.
-        if record.module_path() != Some("logger") {
-            return;
-        }
+        let instance = match record.module_path() {
+            Some("logger") => record.target().to_owned(),
+            Some("fmu") => CALLER.with(|c| c.borrow().clone()),
+            _ => return,
+        };
         let text = record.args().to_string();
         if ECHO.load(Ordering::Relaxed) {
-            eprintln!("[{}] {}: {}", record.target(), fmi_status(record.level()), text);
+            eprintln!("[{instance}] {}: {}", fmi_status(record.level()), text);
         }
         let mut map = messages();
-        let queue = map
-            .get_or_insert_with(HashMap::new)
-            .entry(record.target().to_owned())
-            .or_default();
+        let queue = map.get_or_insert_with(HashMap::new).entry(instance).or_default();
         if queue.len() == KEEP {
             queue.pop_front();
         }
@@ -58,7 +82,8 @@ impl log::Log for Capture {
     fn flush(&self) {}
 }
 
-/// The fmi crate maps the FMI status onto a log level; undo that for display.
+/// The fmi crate maps the FMI status onto a log level; undo that for display (FMI
+/// 3.0 Discard arrives as Warn, FMI 2.0 Discard as Trace).
 fn fmi_status(level: log::Level) -> &'static str {
     match level {
         log::Level::Error => "Error",

@@ -13,6 +13,13 @@
 //! 3. outputs are recorded after initialization (t_0) and after every step
 //!    (t_{n+1}).
 //!
+//! An FMI 3.0 FMU takes the same place in each phase with its own calls: it is
+//! instantiated with `eventModeUsed = false` (no Event Mode, so never
+//! `fmi3EnterStepMode`), has no SetupExperiment phase, gets its start values and then
+//! `fmi3EnterInitializationMode(no tolerance, start 0, stop)`, and steps with
+//! `fmi3DoStep(t_n, h, noSetFMUStatePriorToCurrentPoint = true)`. Its independent
+//! variable (`time`) is no output and is never connected.
+//!
 //! The read that records t_{n+1} is also the read (a), (b) of step n+1: nothing
 //! happens to either FMU in between, so one batched get per FMU serves both.
 
@@ -20,7 +27,7 @@ use std::collections::HashMap;
 use std::time::Instant;
 
 use crate::error::{Error, Result};
-use crate::fmu::{Fmu, Port, Slave, Slot, Value, VarType, Variable};
+use crate::fmu::{Causality, Fmu, Port, Slave, Slot, Value, VarType, Variable};
 use crate::metrics::{self, Metrics};
 
 /// Names of the two positions, used in messages, instance names and `role:name`.
@@ -39,7 +46,7 @@ pub struct RunConfig {
     pub start_values: Vec<(String, String)>,
     /// Variables written to the CSV; None: every output of both FMUs.
     pub outputs: Option<Vec<String>>,
-    /// `loggingOn` of fmi2Instantiate.
+    /// `loggingOn` of fmi2Instantiate / fmi3InstantiateCoSimulation.
     pub logging_on: bool,
     /// Read only what the connections and the CSV need (benchmarks); the metrics
     /// are then absent.
@@ -172,8 +179,9 @@ impl Reader {
         if let Some(&col) = self.seen[side].get(&v.name) {
             return Ok(col);
         }
-        let kind = v.ty.kind().ok_or_else(|| Error::StringVariable {
+        let kind = v.ty.kind().ok_or_else(|| Error::UnsupportedType {
             name: v.name.clone(),
+            ty: v.type_name.clone(),
             what,
         })?;
         let slot = self.ports[side].add(kind, v.vr);
@@ -215,8 +223,10 @@ impl Plan {
                     continue;
                 };
                 let (Some(ko), Some(ki)) = (output.ty.kind(), input.ty.kind()) else {
-                    return Err(Error::StringVariable {
+                    let odd = if output.ty.kind().is_none() { output } else { input };
+                    return Err(Error::UnsupportedType {
                         name: input.name.clone(),
+                        ty: odd.type_name.clone(),
                         what: "connected",
                     });
                 };
@@ -224,9 +234,9 @@ impl Plan {
                     return Err(Error::TypeMismatch {
                         name: input.name.clone(),
                         from: format!("{} {}", ROLES[from], fmus[from].model_identifier()),
-                        from_ty: output.ty.as_str(),
+                        from_ty: output.type_name.clone(),
                         to: format!("{} {}", ROLES[to], fmus[to].model_identifier()),
-                        to_ty: input.ty.as_str(),
+                        to_ty: input.type_name.clone(),
                     });
                 }
                 let col = reader.read(from, output, "connected")?;
@@ -270,7 +280,7 @@ impl Plan {
                 });
             }
             for (side, v) in settable {
-                let value = Value::parse(name, v.ty, text)?;
+                let value = Value::parse(v, text)?;
                 start_values[*side].push((v.name.clone(), v.vr, value));
             }
         }
@@ -279,8 +289,9 @@ impl Plan {
         match &cfg.outputs {
             None => {
                 for (side, fmu) in fmus.iter().enumerate() {
-                    // String outputs cannot go through the per-step batches; they are left out.
-                    for v in fmu.outputs().filter(|v| v.ty != VarType::String) {
+                    // String outputs (and FMI 3.0 types without an FMI 2.0 counterpart)
+                    // cannot go through the per-step batches; they are left out.
+                    for v in fmu.outputs().filter(|v| v.ty.kind().is_some()) {
                         selected.push(reader.read(side, v, "recorded")?);
                     }
                 }
@@ -351,6 +362,26 @@ impl Plan {
 /// Finds the variable a `--outputs` entry means: an explicit `role:name`, else the
 /// FMU where it is an output, else the only FMU that has it.
 fn resolve<'f>(fmus: [&'f Fmu; 2], full: &str) -> Result<(usize, &'f Variable)> {
+    let (target, name) = split_role(full);
+    let has: Vec<(usize, &Variable)> = (0..2)
+        .filter(|&s| target.is_none() || target == Some(s))
+        .filter_map(|s| fmus[s].variable(name).map(|v| (s, v)))
+        .collect();
+    // FMI 3.0 pairs both have `time`: name the reason rather than the ambiguity.
+    let (side, v) = match has.as_slice() {
+        [first, ..] if has.iter().all(|(_, v)| v.causality == Causality::Independent) => *first,
+        _ => resolve_any(fmus, full)?,
+    };
+    if v.causality == Causality::Independent {
+        return Err(Error::IndependentVariable {
+            name: v.name.clone(),
+            fmu: format!("{} {}", ROLES[side], fmus[side].model_identifier()),
+        });
+    }
+    Ok((side, v))
+}
+
+fn resolve_any<'f>(fmus: [&'f Fmu; 2], full: &str) -> Result<(usize, &'f Variable)> {
     let (target, name) = split_role(full);
     if let Some(t) = target {
         return fmus[t]

@@ -14,9 +14,27 @@ pub fn workspace() -> PathBuf {
         .map_or_else(|| manifest.to_path_buf(), Path::to_path_buf)
 }
 
+/// The folder of the packaged FMUs: `$CFABC_DIST` when set (a packaging run kept
+/// elsewhere), else `dist/` of the workspace.
+pub fn dist_dir() -> PathBuf {
+    std::env::var_os("CFABC_DIST").map_or_else(|| workspace().join("dist"), PathBuf::from)
+}
+
 /// A packaged FMU; fails the test with the command that builds it.
 pub fn dist(name: &str) -> PathBuf {
-    let path = workspace().join("dist").join(name);
+    let path = dist_dir().join(name);
+    assert!(
+        path.is_file(),
+        "{} is missing: build the FMUs first with `cargo run --release -p packaging` (from {})",
+        path.display(),
+        workspace().display()
+    );
+    path
+}
+
+/// A packaged FMI 3.0 FMU (`dist/fmi3/`); fails the test with the command that builds it.
+pub fn dist3(name: &str) -> PathBuf {
+    let path = dist_dir().join("fmi3").join(name);
     assert!(
         path.is_file(),
         "{} is missing: build the FMUs first with `cargo run --release -p packaging` (from {})",
