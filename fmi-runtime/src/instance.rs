@@ -167,13 +167,30 @@ impl<M: FmuModel> Instance<M> {
         resource_location: Option<&str>,
         logger: Logger,
     ) -> Result<Self, String> {
+        Self::with_expected_token(api, None, name, token, resource_location, logger)
+    }
+
+    /// [`Instance::new`] with the token this binary answers to given (a constant of the
+    /// build, see [`crate::write_tokens`]) instead of derived from the model description
+    /// on every instantiation. `None` derives it.
+    pub fn with_expected_token(
+        api: Api,
+        expected: Option<&str>,
+        name: &str,
+        token: &str,
+        resource_location: Option<&str>,
+        logger: Logger,
+    ) -> Result<Self, String> {
         let f = Call::Instantiate.name(api);
         let what = api.token_name();
-        let expected = Self::expected_token(api).map_err(|e| {
-            let message = format!("{f}: cannot derive the {what} from the variable table: {e}");
-            logger.status(Status::Fatal, &message);
-            message
-        })?;
+        let expected = match expected {
+            Some(expected) => expected.to_string(),
+            None => Self::expected_token(api).map_err(|e| {
+                let message = format!("{f}: cannot derive the {what} from the variable table: {e}");
+                logger.status(Status::Fatal, &message);
+                message
+            })?,
+        };
         if token != expected {
             let message = format!(
                 "{f}: {what} {token} does not match this binary's {expected}; the modelDescription.xml belongs to another build of {} (or to the other FMI version)",

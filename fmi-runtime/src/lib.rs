@@ -264,6 +264,37 @@ pub fn describe_main<M: FmuModel>() -> std::process::ExitCode {
     }
 }
 
+/// The body of each FMU crate's build script: derives the GUID (FMI 2.0) and the
+/// instantiation token (FMI 3.0) from the variable table, exactly as the model
+/// description writes them, and writes `$OUT_DIR/tokens.rs` with the constants `GUID` and
+/// `INSTANTIATION_TOKEN`. The build script compiles the crate's model file itself (with
+/// `#[path]`), so the constants and the XML of the same build cannot differ, and
+/// instantiation compares strings instead of writing and hashing the XML.
+pub fn write_tokens<M: FmuModel>() -> std::process::ExitCode {
+    let result = (|| -> Result<std::path::PathBuf, Box<dyn std::error::Error>> {
+        let description = describe::<M>();
+        let guid = description.guid()?;
+        let token = description.instantiation_token()?;
+        let out_dir = std::env::var_os("OUT_DIR").ok_or("OUT_DIR is not set: run as a cargo build script")?;
+        let path = std::path::Path::new(&out_dir).join("tokens.rs");
+        std::fs::write(
+            &path,
+            format!(
+                "/// The GUID of this build's FMI 2.0 modelDescription.xml.\npub const GUID: &str = {guid:?};\n\
+                 /// The instantiationToken of this build's FMI 3.0 modelDescription.xml.\npub const INSTANTIATION_TOKEN: &str = {token:?};\n"
+            ),
+        )?;
+        Ok(path)
+    })();
+    match result {
+        Ok(_) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{}: cannot derive the GUID and token: {e}", M::MODEL_IDENTIFIER);
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 #[cfg(test)]
 mod describe_args_tests {
     use super::parse_describe_args;

@@ -64,3 +64,22 @@ fn bad_arguments_print_one_usage_line_and_exit_2() {
     }
     assert!(!dir.exists(), "nothing is written on bad arguments");
 }
+
+/// The constants build.rs compiled in are those of the XML the describe binary writes, so a
+/// binary and the description packaged with it always agree.
+#[test]
+fn build_time_tokens_are_those_of_the_written_descriptions() {
+    let md = fmi_runtime::describe::<fmu_controller::ControllerFmu>();
+    assert_eq!(fmu_controller::tokens::GUID, md.guid().unwrap());
+    assert_eq!(
+        fmu_controller::tokens::INSTANTIATION_TOKEN,
+        md.instantiation_token().unwrap()
+    );
+    let xml = md.to_xml().unwrap();
+    assert!(xml.contains(&format!("guid=\"{}\"", fmu_controller::tokens::GUID)));
+    let xml3 = md.to_xml_fmi3().unwrap();
+    assert!(xml3.contains(&format!(
+        "instantiationToken=\"{}\"",
+        fmu_controller::tokens::INSTANTIATION_TOKEN
+    )));
+}

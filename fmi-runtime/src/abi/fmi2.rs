@@ -66,9 +66,14 @@ pub fn get_version() -> *const c_char {
     c"2.0".as_ptr()
 }
 
+/// `expected_guid` is the GUID of the build (see [`crate::write_tokens`]), or `None` to
+/// derive it from the variable table.
+///
 /// # Safety
 /// Arguments as in `fmi2Instantiate` of the FMI 2.0 standard; pointers may be NULL.
+#[allow(clippy::too_many_arguments)]
 pub unsafe fn instantiate<M: FmuModel>(
+    expected_guid: Option<&str>,
     instance_name: fmi2String,
     fmu_type: fmi2Type,
     guid: fmi2String,
@@ -116,7 +121,7 @@ pub unsafe fn instantiate<M: FmuModel>(
         };
         // SAFETY: FMI string, NULL handled.
         let resources = unsafe { text(resource_location) };
-        match Instance::<M>::new(API, &name, &guid, resources.as_deref(), logger) {
+        match Instance::<M>::with_expected_token(API, expected_guid, &name, &guid, resources.as_deref(), logger) {
             Ok(instance) => into_handle(instance),
             Err(_) => ptr::null_mut(),
         }
@@ -261,6 +266,12 @@ pub unsafe fn get_string_status<M: FmuModel>(
 #[macro_export]
 macro_rules! export_fmi2 {
     ($model:ty) => {
+        $crate::export_fmi2!(@exports $model, ::core::option::Option::None);
+    };
+    ($model:ty, guid = $guid:expr) => {
+        $crate::export_fmi2!(@exports $model, ::core::option::Option::Some($guid));
+    };
+    (@exports $model:ty, $expected_guid:expr) => {
         pub mod fmi2_exports {
             #![allow(non_snake_case, clippy::missing_safety_doc)]
             use super::*;
@@ -298,7 +309,18 @@ macro_rules! export_fmi2 {
                 logging_on: fmi2Boolean,
             ) -> fmi2Component {
                 // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
-                unsafe { fmi2::instantiate::<$model>(name, fmu_type, guid, resources, functions, visible, logging_on) }
+                unsafe {
+                    fmi2::instantiate::<$model>(
+                        $expected_guid,
+                        name,
+                        fmu_type,
+                        guid,
+                        resources,
+                        functions,
+                        visible,
+                        logging_on,
+                    )
+                }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {

@@ -38,8 +38,12 @@ pub fn get_version() -> *const c_char {
 /// # Safety
 /// Arguments as in `fmi3InstantiateCoSimulation` of the FMI 3.0 standard; pointers may be
 /// NULL.
+///
+/// `expected_token` is the instantiation token of the build (see [`crate::write_tokens`]),
+/// or `None` to derive it from the variable table.
 #[allow(clippy::too_many_arguments)]
 pub unsafe fn instantiate_co_simulation<M: FmuModel>(
+    expected_token: Option<&str>,
     instance_name: fmi3String,
     instantiation_token: fmi3String,
     resource_path: fmi3String,
@@ -84,7 +88,7 @@ pub unsafe fn instantiate_co_simulation<M: FmuModel>(
         };
         // SAFETY: FMI string, NULL handled (an FMU without resources may get NULL).
         let resources = unsafe { text(resource_path) };
-        match Instance::<M>::new(API, &name, &token, resources.as_deref(), logger) {
+        match Instance::<M>::with_expected_token(API, expected_token, &name, &token, resources.as_deref(), logger) {
             Ok(instance) => {
                 if n_required_intermediate_variables > 0 {
                     // Early return is never taken and intermediate update never called
@@ -242,6 +246,12 @@ pub unsafe fn unsupported<M: FmuModel>(c: fmi3Instance, function: &'static str, 
 #[macro_export]
 macro_rules! export_fmi3 {
     ($model:ty) => {
+        $crate::export_fmi3!(@exports $model, ::core::option::Option::None);
+    };
+    ($model:ty, token = $token:expr) => {
+        $crate::export_fmi3!(@exports $model, ::core::option::Option::Some($token));
+    };
+    (@exports $model:ty, $expected_token:expr) => {
         pub mod fmi3_exports {
             #![allow(non_snake_case, clippy::missing_safety_doc, clippy::too_many_arguments)]
             use super::*;
@@ -299,6 +309,7 @@ macro_rules! export_fmi3 {
                 // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
                 unsafe {
                     fmi3::instantiate_co_simulation::<$model>(
+                        $expected_token,
                         name,
                         token,
                         resources,

@@ -1,0 +1,578 @@
+//! The variable table of `HeavyVehicle7Dof` and the glue between the runtime and the
+//! plant; neither physics nor FMI rules live here. Compiled by the library and by build.rs.
+
+use fmi_runtime::model_description::{DefaultExperiment, Terminal};
+use fmi_runtime::{integer, real, FmuModel, Variables};
+use serde::{Deserialize, Serialize};
+use vehicle_model::{names, Plant, PlantError, PlantOutputs, PlantParams, RoadPoint, RoadSource};
+
+/// The FMU's model object: the parameters the master sets, the running plant, the
+/// inputs held over the next step and the outputs of the last one.
+#[derive(Clone, Serialize, Deserialize)]
+pub struct PlantFmu {
+    params: PlantParams,
+    plant: Plant,
+    forces: [f64; 4],
+    road_input: [RoadPoint; 4],
+    outputs: PlantOutputs,
+}
+
+const STATIONS: usize = 4;
+
+/// The FMI 3.0 terminal names, the same in the controller.
+pub const MEASUREMENT_TERMINAL: &str = "measurements";
+pub const ACTUATOR_TERMINAL: &str = "actuatorForces";
+
+type BodyOutput = fn(&PlantOutputs) -> f64;
+const STATION_NAMES: [&str; STATIONS] = ["front right", "front left", "rear right", "rear left"];
+
+/// Whether a body output is on the measurement bus to the controller (interface.md); the
+/// accelerations are for studies only.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Bus {
+    Measured,
+    Study,
+}
+
+/// A body output: name, value reference, unit, display unit, bus, meaning and accessor.
+type BodyRow = (
+    &'static str,
+    u32,
+    &'static str,
+    Option<&'static str>,
+    Bus,
+    &'static str,
+    BodyOutput,
+);
+
+/// The body outputs. The variable table and the measurement terminal both read this list.
+fn body_outputs() -> [BodyRow; 9] {
+    [
+        (
+            "body.z",
+            100,
+            "m",
+            Some("mm"),
+            Bus::Measured,
+            "Body heave from the nominal static equilibrium, up positive",
+            |o| o.body_z,
+        ),
+        ("body.vz", 101, "m/s", None, Bus::Measured, "Body heave velocity", |o| {
+            o.body_vz
+        }),
+        (
+            "body.az",
+            102,
+            "m/s2",
+            None,
+            Bus::Study,
+            "Body vertical acceleration",
+            |o| o.body_az,
+        ),
+        (
+            "body.pitch",
+            103,
+            "rad",
+            Some("deg"),
+            Bus::Measured,
+            "Body pitch, positive lowers the front",
+            |o| o.pitch,
+        ),
+        (
+            "body.pitchRate",
+            104,
+            "rad/s",
+            Some("deg/s"),
+            Bus::Measured,
+            "Body pitch rate",
+            |o| o.pitch_rate,
+        ),
+        (
+            "body.pitchAcc",
+            105,
+            "rad/s2",
+            None,
+            Bus::Study,
+            "Body pitch acceleration",
+            |o| o.pitch_acc,
+        ),
+        (
+            "body.roll",
+            106,
+            "rad",
+            Some("deg"),
+            Bus::Measured,
+            "Body roll, positive raises the left side",
+            |o| o.roll,
+        ),
+        (
+            "body.rollRate",
+            107,
+            "rad/s",
+            Some("deg/s"),
+            Bus::Measured,
+            "Body roll rate",
+            |o| o.roll_rate,
+        ),
+        (
+            "body.rollAcc",
+            108,
+            "rad/s2",
+            None,
+            Bus::Study,
+            "Body roll acceleration",
+            |o| o.roll_acc,
+        ),
+    ]
+}
+
+impl PlantFmu {
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+}
+
+impl FmuModel for PlantFmu {
+    type Error = PlantError;
+
+    const MODEL_IDENTIFIER: &'static str = "HeavyVehicle7Dof";
+    const MODEL_NAME: &'static str = "HeavyVehicle7Dof";
+    const DESCRIPTION: &'static str = "7-DOF nonlinear heavy-vehicle model (heave, pitch, roll, four wheels) with an ISO 8608 random road and a load mismatch, after Composite Learning Finite-Time Control for Nonlinear Suspensions of Heavy-Duty Vehicles Under Varying Loads";
+    const DEFAULT_EXPERIMENT: DefaultExperiment = DefaultExperiment {
+        start_time: 0.0,
+        stop_time: 20.0,
+        step_size: 1e-3,
+    };
+    const DOCUMENTATION: &'static str = include_str!("documentation.html");
+
+    fn new() -> Self {
+        let params = PlantParams::default();
+        // The defaults are the constants of parameters.md and are validated by this crate's
+        // tests; no master input reaches this line.
+        let plant = Plant::new(params.clone()).expect("the default plant parameters are valid");
+        let outputs = plant.outputs();
+        PlantFmu {
+            params,
+            plant,
+            forces: [0.0; 4],
+            road_input: [RoadPoint::default(); 4],
+            outputs,
+        }
+    }
+
+    fn variables(v: &mut Variables<Self>) {
+        for (i, station) in STATION_NAMES.iter().enumerate() {
+            let n = i + 1;
+            let vr = n as u32;
+            v.add(
+                real(names::actuator_force(i), vr, move |m: &Self| m.forces[i])
+                    .input(move |m: &mut Self, x| m.forces[i] = x)
+                    .unit("N")
+                    .display_unit("kN")
+                    .describe(format!(
+                        "Actuator force, {} station; positive pushes the body up and the wheel down",
+                        station
+                    )),
+            );
+        }
+        for (i, station) in STATION_NAMES.iter().enumerate() {
+            let n = i + 1;
+            v.add(
+                real(names::road_input_z(i), 4 + n as u32, move |m: &Self| m.road_input[i].z)
+                    .input(move |m: &mut Self, x| m.road_input[i].z = x)
+                    .unit("m")
+                    .display_unit("mm")
+                    .describe(format!(
+                        "External road height under the {} wheel (used when road.source = 1)",
+                        station
+                    )),
+            );
+            v.add(
+                real(names::road_input_vz(i), 8 + n as u32, move |m: &Self| {
+                    m.road_input[i].vz
+                })
+                .input(move |m: &mut Self, x| m.road_input[i].vz = x)
+                .unit("m/s")
+                .describe(format!(
+                    "External road height rate under the {} wheel (used when road.source = 1)",
+                    station
+                )),
+            );
+        }
+
+        for (name, vr, unit, display, _, meaning, read) in body_outputs() {
+            v.add(
+                real(name, vr, move |m: &Self| read(&m.outputs))
+                    .output()
+                    .unit(unit)
+                    .display_unit(display)
+                    .describe(meaning),
+            );
+        }
+
+        type StationOutput = fn(&PlantOutputs, usize) -> f64;
+        // The name of station i (0-based) comes from a function; the deflection's is
+        // `names::deflection`, which the measurement terminal uses too.
+        type StationRow = (
+            fn(usize) -> String,
+            u32,
+            &'static str,
+            Option<&'static str>,
+            &'static str,
+            StationOutput,
+        );
+        let per_station: [StationRow; 8] = [
+            (
+                names::deflection,
+                110,
+                "m",
+                Some("mm"),
+                "Suspension deflection dy = z_b - z_u, extension positive (what a height sensor measures)",
+                |o, i| o.deflection[i],
+            ),
+            (
+                |i| format!("suspension[{}].velocity", i + 1),
+                120,
+                "m/s",
+                None,
+                "Suspension deflection rate",
+                |o, i| o.deflection_rate[i],
+            ),
+            (
+                |i| format!("suspension[{}].force", i + 1),
+                130,
+                "N",
+                Some("kN"),
+                "Passive suspension force (spring, cubic spring, dampers), acting downward on the body in extension",
+                |o, i| o.suspension_force[i],
+            ),
+            (
+                |i| format!("wheel[{}].z", i + 1),
+                140,
+                "m",
+                Some("mm"),
+                "Wheel (unsprung mass) displacement from the nominal static equilibrium",
+                |o, i| o.wheel_z[i],
+            ),
+            (
+                |i| format!("wheel[{}].vz", i + 1),
+                150,
+                "m/s",
+                None,
+                "Wheel velocity",
+                |o, i| o.wheel_vz[i],
+            ),
+            (
+                |i| format!("tire[{}].force", i + 1),
+                160,
+                "N",
+                Some("kN"),
+                "Dynamic tyre force (deviation from the nominal static load), compression positive",
+                |o, i| o.tire_force[i],
+            ),
+            (
+                |i| format!("road[{}].z", i + 1),
+                170,
+                "m",
+                Some("mm"),
+                "Road height actually applied under the wheel",
+                |o, i| o.road[i].z,
+            ),
+            (
+                |i| format!("road[{}].vz", i + 1),
+                180,
+                "m/s",
+                None,
+                "Road height rate actually applied under the wheel",
+                |o, i| o.road[i].vz,
+            ),
+        ];
+        for (name, base, unit, display, meaning, read) in per_station {
+            for (i, station) in STATION_NAMES.iter().enumerate() {
+                let mut b = real(name(i), base + 1 + i as u32, move |m: &Self| read(&m.outputs, i))
+                    .output()
+                    .unit(unit)
+                    .describe(format!("{meaning}, {} station", station));
+                if let Some(d) = display {
+                    b = b.display_unit(d);
+                }
+                v.add(b);
+            }
+        }
+        for (i, station) in STATION_NAMES.iter().enumerate() {
+            v.add(
+                real(
+                    format!("tire[{}].staticLoad", i + 1),
+                    191 + i as u32,
+                    move |m: &Self| m.plant.static_load_per_station()[i],
+                )
+                .calculated_parameter()
+                .unit("N")
+                .display_unit("kN")
+                .describe(format!(
+                    "Nominal static tyre load, {} station (for dynamic tyre-load ratios)",
+                    station
+                )),
+            );
+        }
+
+        // A Real parameter of `PlantParams` at a field path, with a direct getter and setter.
+        macro_rules! parameter {
+            ($name:expr, $vr:expr, $($field:ident).+, $unit:expr, $display:expr, $meaning:expr) => {
+                v.add(
+                    real($name, $vr, |m: &Self| m.params.$($field).+)
+                        .parameter(|m: &mut Self, x| m.params.$($field).+ = x)
+                        .unit($unit)
+                        .display_unit($display)
+                        .describe($meaning),
+                )
+            };
+        }
+        parameter!(
+            names::BODY_MASS,
+            1000,
+            vehicle.mass,
+            "kg",
+            "t",
+            "Nominal sprung mass (the true mass is (1 + load.ratio) times this from load.time on)"
+        );
+        parameter!(
+            names::BODY_IY,
+            1001,
+            vehicle.iy,
+            "kg.m2",
+            None,
+            "Nominal pitch inertia about the CG"
+        );
+        parameter!(
+            names::BODY_IX,
+            1002,
+            vehicle.ix,
+            "kg.m2",
+            None,
+            "Nominal roll inertia about the CG"
+        );
+        parameter!(names::GRAVITY, 1003, vehicle.g, "m/s2", None,
+            "Gravitational acceleration (acts through the extra load only: states are deviations from the nominal equilibrium)");
+        parameter!(
+            names::TRAVEL_LIMIT,
+            1004,
+            vehicle.travel_limit,
+            "m",
+            "mm",
+            "Suspension travel limit, for reporting working-space usage"
+        );
+        parameter!(
+            names::LOAD_RATIO,
+            1200,
+            load.ratio,
+            None,
+            None,
+            "Load mismatch r: true sprung mass and inertias are (1 + r) times nominal from load.time on"
+        );
+        parameter!(
+            names::LOAD_TIME,
+            1201,
+            load.time,
+            "s",
+            None,
+            "Time at which the extra load acts (a step)"
+        );
+        parameter!(
+            names::LOAD_X,
+            1202,
+            load.x,
+            "m",
+            None,
+            "x position of the extra load in the body frame (front positive)"
+        );
+        parameter!(
+            names::LOAD_Y,
+            1203,
+            load.y,
+            "m",
+            None,
+            "y position of the extra load in the body frame (left positive)"
+        );
+        parameter!(names::ROAD_SPEED, 1300, road.speed, "m/s", "km/h", "Vehicle speed");
+        parameter!(
+            names::ROAD_GQ,
+            1301,
+            road.gq,
+            "m3",
+            None,
+            "Road roughness Gq(n0) (ISO 8608 class E: 2048e-6 to 8192e-6)"
+        );
+        parameter!(
+            names::ROAD_N0,
+            1302,
+            road.n0,
+            "1/m",
+            None,
+            "Reference spatial frequency n0"
+        );
+        parameter!(
+            names::ROAD_NC,
+            1303,
+            road.nc,
+            "1/m",
+            None,
+            "Lower cut-off spatial frequency nc of the filtered white noise"
+        );
+        parameter!(
+            names::ROAD_CORRELATION,
+            1304,
+            road.correlation,
+            None,
+            None,
+            "Correlation rho of the left and right white noises"
+        );
+        parameter!(
+            names::ROAD_NOISE_INTENSITY,
+            1305,
+            road.noise_intensity,
+            None,
+            None,
+            "Two-sided intensity S_w of the white noise (0.5 reproduces the ISO 8608 PSD)"
+        );
+        parameter!(
+            names::ROAD_SAMPLE_STEP,
+            1306,
+            road.sample_step,
+            "s",
+            None,
+            "Fixed sampling grid of the road generator (independent of the communication step)"
+        );
+        parameter!(names::SOLVER_STEP, 1400, solver.step, "s", None,
+            "Fixed RK4 step; each communication step ends with a shorter substep if needed, so it ends exactly at t + h");
+
+        // The same for the fields of each station's `StationParams`.
+        macro_rules! station_parameter {
+            ($i:expr, $vr:expr, $field:ident, $unit:expr, $meaning:expr) => {{
+                let i = $i;
+                v.add(
+                    real(names::station(i, stringify!($field)), $vr, move |m: &Self| {
+                        m.params.vehicle.stations[i].$field
+                    })
+                    .parameter(move |m: &mut Self, x| m.params.vehicle.stations[i].$field = x)
+                    .unit($unit)
+                    .describe(format!("{}, {} station", $meaning, STATION_NAMES[i])),
+                )
+            }};
+        }
+        for i in 0..STATIONS {
+            let base = 1100 + 20 * i as u32;
+            station_parameter!(i, base, lx, "m", "Signed x coordinate from the CG (front positive)");
+            station_parameter!(i, base + 1, ly, "m", "Signed y coordinate from the CG (left positive)");
+            station_parameter!(i, base + 2, ka, "N/m", "Linear suspension stiffness");
+            station_parameter!(i, base + 3, ca, "N.s/m", "Linear suspension damping");
+            station_parameter!(
+                i,
+                base + 4,
+                eps,
+                "1/m2",
+                "Cubic stiffness coefficient (force eps*ka*dy^3)"
+            );
+            station_parameter!(
+                i,
+                base + 5,
+                cb,
+                "N.s/m",
+                "Asymmetric damping coefficient of |dy'| (keep |cb| <= ca)"
+            );
+            station_parameter!(
+                i,
+                base + 6,
+                cc,
+                "N.(s/m)0.5",
+                "Square-root damping coefficient of sqrt(|dy'|)*sgn(dy')"
+            );
+            station_parameter!(i, base + 7, mu, "kg", "Unsprung (wheel and axle) mass");
+            station_parameter!(i, base + 8, kw, "N/m", "Tyre radial stiffness");
+            station_parameter!(i, base + 9, cw, "N.s/m", "Tyre damping");
+        }
+
+        // The Integers continue the road block (1300..): value references are unique across
+        // all types, as FMI 3.0 demands, so both versions share one numbering.
+        v.add(
+            integer(names::ROAD_SOURCE, 1310, |m: &Self| m.params.road.source.to_fmi())
+                .parameter(|m: &mut Self, x| {
+                    m.params.road.source = if x == 1 { RoadSource::External } else { RoadSource::Generator }
+                })
+                .range(0.0, 1.0)
+                .describe("Road source: 0 = built-in ISO 8608 generator, 1 = external inputs roadInput[i].z and roadInput[i].vz"),
+        );
+        v.add(
+            integer(names::ROAD_SEED, 1311, |m: &Self| m.params.road.seed as i32)
+                .parameter(|m: &mut Self, x| m.params.road.seed = x as u32 as u64)
+                .describe("Seed of the road generator: the same seed gives the same road bit for bit"),
+        );
+    }
+
+    /// The measurement bus (plant outputs the controller reads) and the actuator forces
+    /// (controller outputs the plant reads), as FMI 3.0 plug terminals whose member names
+    /// are the variable names, so that an importer can connect plant and controller by
+    /// terminal as well as by equal names.
+    fn terminals() -> Vec<Terminal> {
+        let body = body_outputs()
+            .into_iter()
+            .filter(|&(_, _, _, _, bus, _, _)| bus == Bus::Measured)
+            .map(|(name, ..)| name.to_string());
+        vec![
+            Terminal::plug(
+                MEASUREMENT_TERMINAL,
+                "Measurement bus: body heave, pitch and roll with their rates, and each suspension deflection",
+                body.chain((0..STATIONS).map(names::deflection)),
+            ),
+            Terminal::plug(
+                ACTUATOR_TERMINAL,
+                "Actuator force at each station",
+                (0..STATIONS).map(names::actuator_force),
+            ),
+        ]
+    }
+
+    fn refresh(&mut self, start_time: f64) -> Result<(), PlantError> {
+        let mut plant = Plant::new(self.params.clone())?;
+        plant.try_set_start_time(start_time)?;
+        self.outputs = plant.outputs();
+        self.plant = plant;
+        Ok(())
+    }
+
+    fn restored(&mut self) -> Result<(), PlantError> {
+        let plant = self.plant.restored()?;
+        self.params.validate()?;
+        for (i, force) in self.forces.iter().enumerate() {
+            if !force.is_finite() {
+                return Err(PlantError::CorruptState {
+                    field: names::actuator_force(i),
+                    value: *force,
+                    reason: "is not finite",
+                });
+            }
+        }
+        for (i, road) in self.road_input.iter().enumerate() {
+            if !(road.z.is_finite() && road.vz.is_finite()) {
+                return Err(PlantError::CorruptState {
+                    field: names::road_input_z(i),
+                    value: road.z,
+                    reason: "is not finite",
+                });
+            }
+        }
+        self.outputs = plant.outputs();
+        self.plant = plant;
+        Ok(())
+    }
+
+    fn do_step(&mut self, _time: f64, h: f64) -> Result<(), PlantError> {
+        self.plant.step(h, &self.forces, &self.road_input)?;
+        self.outputs = self.plant.outputs();
+        Ok(())
+    }
+}
