@@ -10,7 +10,7 @@ from pathlib import Path
 from . import names as N
 from . import sweep
 from .master import StudyError
-from .options import positive, positive_int
+from .options import FMI_HELP, fmi_version, positive, positive_int
 
 PROG = "cfabc_study"
 
@@ -84,6 +84,7 @@ def build_parser() -> OneLineParser:
         sp.add_argument("--duration", type=positive, default=duration_default,
                         help="simulated time per run in s (default: 20, or 4 with --quick)")
         sp.add_argument("--step", type=positive, default=1e-3, help="communication step in s (default: 0.001)")
+        sp.add_argument("--fmi", type=fmi_version, default=2, metavar="{2,3}", help=FMI_HELP)
 
     pp = sub.add_parser("paper", help="the paper's study: all strategies over seeds, table, figures, results.md")
     common(pp, None)
@@ -127,17 +128,26 @@ def _progress(outcome, i: int, n: int) -> None:
           flush=True)
 
 
-def _check_dist(dist: Path) -> None:
+def _check_dist(args) -> Path:
+    """The folder of the chosen pair, once both FMUs are there and of that FMI version."""
+    from .master import fmi_version_of
+
+    folder = N.fmu_dir(args.dist, args.fmi)
     for name in (N.PLANT_FMU, N.CONTROLLER_FMU):
-        if not (dist / name).is_file():
-            raise StudyError(f"FMU not found: {dist / name} (build the FMUs with `cargo run --release -p packaging`)")
+        if not (folder / name).is_file():
+            raise StudyError(f"FMU not found: {folder / name} (build the FMUs with `cargo run --release -p packaging`)")
+    for name in (N.PLANT_FMU, N.CONTROLLER_FMU):
+        version = fmi_version_of(folder / name)
+        if not version.startswith(f"{args.fmi}."):
+            raise StudyError(f"{folder / name} is an FMI {version} FMU, not FMI {args.fmi}.0 (--fmi {args.fmi})")
+    return folder
 
 
 def cmd_paper(args) -> int:
     from . import figures, report
     from .study import DEFAULT_SWEEP, QUICK_SWEEP, Scenario, run_study
 
-    _check_dist(args.dist)
+    folder = _check_dist(args)
     duration = args.duration if args.duration is not None else (4.0 if args.quick else 20.0)
     seeds = args.seeds if args.seeds is not None else ([1] if args.quick else [1, 2, 3, 4, 5])
     sweep = [] if args.no_sweep else (args.sweep or list(QUICK_SWEEP if args.quick else DEFAULT_SWEEP))
@@ -149,9 +159,10 @@ def cmd_paper(args) -> int:
     if not args.no_docs:
         docs = args.docs if args.docs is not None else (None if args.quick else repo_root() / "docs")
     print(f"{PROG}: {scenario.describe()}", flush=True)
+    print(f"{PROG}: FMI {args.fmi}.0 FMUs in {folder}", flush=True)
     print(f"{PROG}: strategies {', '.join(args.strategies)}; seeds {', '.join(map(str, seeds))}; "
           f"CBC sweep {', '.join(f'x{s:g}' for s in sweep) or 'off'}; {args.jobs} parallel", flush=True)
-    result = run_study(args.dist, scenario, seeds, args.strategies, sweep, args.jobs,
+    result = run_study(folder, scenario, seeds, args.strategies, sweep, args.jobs,
                        None if args.ride_tolerance is None else args.ride_tolerance * 1e-3, _progress)
     out = args.out
     figs = figures.write_all(result, out / "figures")
@@ -177,10 +188,10 @@ def cmd_run(args) -> int:
     from .master import simulate
     from .study import Scenario, compute_metrics, equal_gains, make_context, run_spec, strategies
 
-    _check_dist(args.dist)
+    folder = _check_dist(args)
     scenario = Scenario(duration=args.duration, step=args.step)
     with tempfile.TemporaryDirectory(prefix="cfabc-run-") as tmp:
-        ctx = make_context(args.dist, Path(tmp))
+        ctx = make_context(folder, Path(tmp))
         strat = strategies(equal_gains(ctx.controller))[args.strategy]
         rec = simulate(ctx.plant, ctx.controller, run_spec(ctx, scenario, strat, args.seed))
     m = compute_metrics(rec, scenario, ctx.feedthrough)

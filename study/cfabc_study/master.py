@@ -1,4 +1,13 @@
-"""A fixed-step FMI 2.0 co-simulation master for two FMUs, built on fmpy.
+"""A fixed-step co-simulation master for two FMUs, built on fmpy.
+
+Each FMU may be FMI 2.0 or FMI 3.0 Co-Simulation, whichever its
+modelDescription.xml declares (``fmiVersion``); the pair may mix the two.  FMI
+3.0 Float64, Int32 and Boolean play the part of FMI 2.0 Real, Integer and
+Boolean.  An FMI 3.0 FMU is instantiated without Event Mode (so it is never
+sent to Step Mode), gets its start values and then
+``fmi3EnterInitializationMode(start 0)`` in place of ``fmi2SetupExperiment``,
+and steps with ``fmi3DoStep``; its independent variable ``time`` is not an
+output and is never connected.
 
 The two FMUs are coupled by equal names: every input of one whose name equals
 an output of the other is connected (``shared/spec/interface.md``).  The loop
@@ -7,10 +16,10 @@ outputs are read, each FMU's inputs are set from the other's outputs at t_k,
 then both do the step t_k -> t_k + h.
 
 fmpy's per-call overhead dominates a 1 ms loop, so every exchange is one
-``fmi2GetReal`` / ``fmi2SetReal`` per FMU per step on preallocated ctypes
-buffers (value references looked up once from ``read_model_description``),
-and the controller's outputs are handed to the plant from the very buffer
-they were read into.
+``fmi2GetReal`` / ``fmi2SetReal`` (``fmi3GetFloat64`` / ``fmi3SetFloat64``)
+per FMU per step on preallocated ctypes buffers (value references looked up
+once from ``read_model_description``), and the controller's outputs are handed
+to the plant from the very buffer they were read into.
 """
 
 from __future__ import annotations
@@ -20,6 +29,7 @@ import time
 import zipfile
 from collections import deque
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +45,10 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
+
+#: FMI 3.0 types exchanged as the FMI 2.0 type families (Enumerations stay FMI 2.0 only)
+FAMILY = {"Float64": "Real", "Int32": "Integer"}
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 
@@ -57,6 +71,11 @@ class Fmu:
         return self.md.coSimulation.modelIdentifier
 
     @property
+    def fmi3(self) -> bool:
+        """True for an FMI 3.0 FMU, False for FMI 2.0."""
+        return self.md.fmiVersion.startswith("3.")
+
+    @property
     def default_step(self) -> float | None:
         de = self.md.defaultExperiment
         return float(de.stepSize) if de is not None and de.stepSize is not None else None
@@ -74,14 +93,25 @@ class Fmu:
             raise StudyError(f"{self.model_identifier} has no variable '{name}'") from None
 
     def type_of(self, name: str) -> str:
-        return self.variables[name].type
+        """The type family: Real, Integer or Boolean (FMI 3.0 Float64 and Int32 are
+        Real and Integer); any other type by its own name."""
+        typ = self.variables[name].type
+        return FAMILY.get(typ, typ) if self.fmi3 else typ
 
     def start(self, name: str):
         return self.variables[name].start
 
 
+def fmi_version_of(path: Path) -> str:
+    """The fmiVersion of an FMU file (StudyError if it cannot be read)."""
+    try:
+        return read_model_description(str(path), validate=False).fmiVersion
+    except (zipfile.BadZipFile, KeyError, OSError, ValueError) as exc:
+        raise StudyError(f"cannot read {path}: {exc}") from None
+
+
 def load_fmu(path: Path, workdir: Path) -> Fmu:
-    """Read and extract an FMU (co-simulation, FMI 2.0) into ``workdir``."""
+    """Read and extract a co-simulation FMU (FMI 2.0 or 3.0) into ``workdir``."""
     path = Path(path)
     if not path.is_file():
         raise StudyError(f"FMU not found: {path} (build it with `cargo run --release -p packaging`)")
@@ -89,9 +119,10 @@ def load_fmu(path: Path, workdir: Path) -> Fmu:
         md = read_model_description(str(path), validate=False)
     except (zipfile.BadZipFile, KeyError, OSError, ValueError) as exc:
         raise StudyError(f"cannot read {path}: {exc}") from None
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
-        raise StudyError(f"{path} is not an FMI 2.0 co-simulation FMU")
-    unzip = Path(workdir) / path.stem
+    if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+        raise StudyError(f"{path} is not an FMI 2.0 or FMI 3.0 co-simulation FMU (fmiVersion {md.fmiVersion})")
+    # FMI 2.0 and 3.0 files of one model share a stem: keep their directories apart.
+    unzip = Path(workdir) / f"{path.stem}-fmi{md.fmiVersion[0]}"
     if not unzip.exists():
         extract(str(path), unzipdir=str(unzip))
     return Fmu(path=path, unzip_dir=unzip, md=md, variables={v.name: v for v in md.modelVariables})
@@ -104,31 +135,94 @@ def connections(source: Fmu, sink: Fmu) -> list[str]:
 
 
 class _Slave:
-    """One instance of an FMU with collected log messages and fast Real/Boolean ports."""
+    """One instance of an FMU with collected log messages and fast Real/Boolean ports.
+
+    The raw fmpy functions of either standard are bound once (``getter``,
+    ``setter``, ``stepper``), so the stepping loop is the same for both."""
 
     def __init__(self, fmu: Fmu, instance_name: str):
         self.fmu = fmu
         self.log: deque[str] = deque(maxlen=64)
-        self._logger = fmi2CallbackLoggerTYPE(self._on_log)
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = self._logger
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:  # formats printf-style messages before they reach Python
-            from fmpy.logging import addLoggerProxy
+        kwargs = dict(guid=fmu.md.guid, unzipDirectory=str(fmu.unzip_dir),
+                      modelIdentifier=fmu.model_identifier, instanceName=instance_name)
+        if fmu.fmi3:
+            # The FMI 3.0 logger names no instance; this callback is this instance's own
+            # (fmpy keeps the ctypes wrapper alive).
+            self.slave = FMU3Slave(**kwargs)
+            self.slave.instantiate(loggingOn=False, eventModeUsed=False, earlyReturnAllowed=False,
+                                   logMessage=self._on_log3)
+        else:
+            self._logger = fmi2CallbackLoggerTYPE(self._on_log)
+            self.callbacks = fmi2CallbackFunctions()
+            self.callbacks.logger = self._logger
+            self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            try:  # formats printf-style messages before they reach Python
+                from fmpy.logging import addLoggerProxy
 
-            addLoggerProxy(ctypes.byref(self.callbacks))
-        except Exception:  # pragma: no cover - the proxy is optional
-            pass
-        self.slave = FMU2Slave(guid=fmu.md.guid, unzipDirectory=str(fmu.unzip_dir),
-                               modelIdentifier=fmu.model_identifier, instanceName=instance_name)
-        self.slave.instantiate(callbacks=self.callbacks, loggingOn=False)
+                addLoggerProxy(ctypes.byref(self.callbacks))
+            except Exception:  # pragma: no cover - the proxy is optional
+                pass
+            self.slave = FMU2Slave(**kwargs)
+            self.slave.instantiate(callbacks=self.callbacks, loggingOn=False)
         self.c = self.slave.component
 
     def _on_log(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
         label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
         self.log.append(f"[{label}] {text}")
+
+    def _on_log3(self, env, status, category, message):
+        self._on_log(env, None, status, category, message)
+
+    def setup(self, start: float) -> None:
+        """fmi2SetupExperiment; FMI 3.0 takes the start time at enterInitializationMode."""
+        self._start = start
+        if not self.fmu.fmi3:
+            self.slave.setupExperiment(startTime=start)
+
+    def enter_initialization(self) -> None:
+        if self.fmu.fmi3:
+            self.slave.enterInitializationMode(startTime=self._start)
+        else:
+            self.slave.enterInitializationMode()
+
+    def getter(self, port: "_Port"):
+        """A call without arguments that reads ``port`` from this instance into its buffer."""
+        return self._bind(port, "fmi3GetFloat64" if port.real else "fmi3GetBoolean",
+                          "fmi2GetReal" if port.real else "fmi2GetBoolean")
+
+    def setter(self, vr: "_Port", values: "_Port"):
+        """A call without arguments that sets ``vr``'s variables from ``values``' buffer."""
+        return self._bind(vr, "fmi3SetFloat64", "fmi2SetReal", values.buf)
+
+    def _bind(self, port: "_Port", fmi3_name: str, fmi2_name: str, buf=None):
+        buf = port.buf if buf is None else buf
+        if self.fmu.fmi3:
+            return partial(getattr(self.slave, fmi3_name), self.c, port.vr, port.n, buf, port.n)
+        return partial(getattr(self.slave, fmi2_name), self.c, port.vr, port.n, buf)
+
+    def stepper(self, h: float):
+        """``do(t)``: one communication step t -> t + h. An FMI 3.0 FMU that asks to
+        terminate (or returns early, which is not allowed) raises StudyError."""
+        if not self.fmu.fmi3:
+            do2 = self.slave.fmi2DoStep
+            c = self.c
+            return lambda t: do2(c, t, h, 1)
+        do3 = self.slave.fmi3DoStep
+        c, no_prior = self.c, fmi3Boolean(True)
+        flags = [fmi3Boolean() for _ in range(3)]
+        last = fmi3Float64()
+        refs = [ctypes.byref(f) for f in flags] + [ctypes.byref(last)]
+        terminate, early = flags[1], flags[2]
+
+        def do(t):
+            do3(c, t, h, no_prior, *refs)
+            if terminate.value or early.value:
+                what = "asked to terminate" if terminate.value else f"returned early at t = {last.value} s"
+                raise StudyError(f"{self.fmu.model_identifier}: fmi3DoStep at t = {t} s {what}")
+
+        return do
 
     def last_error(self) -> str:
         for line in reversed(self.log):
@@ -137,7 +231,7 @@ class _Slave:
         return self.log[-1] if self.log else "no log message"
 
     def set_values(self, values: dict) -> None:
-        """Set parameters / inputs by name, one call per type."""
+        """Set parameters / inputs by name, one call per type family."""
         groups: dict[str, tuple[list[int], list]] = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], [])}
         for name, value in values.items():
             if not self.fmu.has(name):
@@ -148,17 +242,19 @@ class _Slave:
             conv = {"Real": float, "Integer": int, "Boolean": bool}[typ]
             groups[typ][0].append(self.fmu.vr(name))
             groups[typ][1].append(conv(value))
-        if groups["Real"][0]:
-            self.slave.setReal(*groups["Real"])
-        if groups["Integer"][0]:
-            self.slave.setInteger(*groups["Integer"])
-        if groups["Boolean"][0]:
-            self.slave.setBoolean(*groups["Boolean"])
+        s = self.slave
+        setters = ((s.setFloat64, s.setInt32, s.setBoolean) if self.fmu.fmi3
+                   else (s.setReal, s.setInteger, s.setBoolean))
+        for typ, setter in zip(("Real", "Integer", "Boolean"), setters):
+            if groups[typ][0]:
+                setter(*groups[typ])
 
     def get_values(self, names: list[str]) -> dict:
         out = {}
-        for typ, getter in (("Real", self.slave.getReal), ("Integer", self.slave.getInteger),
-                            ("Boolean", self.slave.getBoolean)):
+        s = self.slave
+        getters = ((s.getFloat64, s.getInt32, s.getBoolean) if self.fmu.fmi3
+                   else (s.getReal, s.getInteger, s.getBoolean))
+        for typ, getter in zip(("Real", "Integer", "Boolean"), getters):
             sel = [n for n in names if self.fmu.has(n) and self.fmu.type_of(n) == typ]
             if sel:
                 out.update(zip(sel, getter([self.fmu.vr(n) for n in sel])))
@@ -175,24 +271,27 @@ class _Slave:
             pass
 
 
-class _RealPort:
-    """A preallocated vr array and value buffer for one fmi2GetReal / fmi2SetReal."""
+class _Port:
+    """A preallocated vr array and value buffer for one get or set of Reals
+    (fmi2Real / fmi3Float64, both C doubles) or Booleans (fmi2Boolean is a C int,
+    fmi3Boolean a C bool)."""
 
-    def __init__(self, fmu: Fmu, names: list[str]):
+    def __init__(self, fmu: Fmu, names: list[str], real: bool = True):
         self.names = names
         self.n = len(names)
+        self.real = real
         self.vr = (fmi2ValueReference * max(self.n, 1))(*[fmu.vr(n) for n in names])
-        self.buf = (fmi2Real * max(self.n, 1))()
+        ctype = fmi2Real if real else (fmi3Boolean if fmu.fmi3 else fmi2Boolean)
+        self.buf = (ctype * max(self.n, 1))()
         self.view = np.ctypeslib.as_array(self.buf)[: self.n]
 
 
-class _BoolPort:
-    def __init__(self, fmu: Fmu, names: list[str]):
-        self.names = names
-        self.n = len(names)
-        self.vr = (fmi2ValueReference * max(self.n, 1))(*[fmu.vr(n) for n in names])
-        self.buf = (fmi2Boolean * max(self.n, 1))()
-        self.view = np.ctypeslib.as_array(self.buf)[: self.n]
+def _RealPort(fmu: Fmu, names: list[str]) -> _Port:
+    return _Port(fmu, names)
+
+
+def _BoolPort(fmu: Fmu, names: list[str]) -> _Port:
+    return _Port(fmu, names, real=False)
 
 
 @dataclass
@@ -272,29 +371,29 @@ def simulate(plant: Fmu, controller: Fmu, spec: RunSpec) -> RunRecord:
         current = p
         for s, params in ((p, spec.plant_params), (c, spec.controller_params)):
             current = s
-            s.slave.setupExperiment(startTime=0.0)
+            s.setup(0.0)
             s.set_values(params)
         pin, cin = _RealPort(plant, p_read), _RealPort(controller, c_read)
         cfl = _BoolPort(controller, c_flags)
         pafter = _RealPort(plant, p_after)
-        # raw functions (fmpy's wrappers still check the status)
-        p_get, p_set, p_do = p.slave.fmi2GetReal, p.slave.fmi2SetReal, p.slave.fmi2DoStep
-        c_get, c_set, c_do = c.slave.fmi2GetReal, c.slave.fmi2SetReal, c.slave.fmi2DoStep
-        c_getb = c.slave.fmi2GetBoolean
-        pc, cc = p.c, c.c
         n_to_ctrl, n_to_plant = len(to_ctrl), len(to_plant)
-        ctrl_in_vr = _RealPort(controller, to_ctrl).vr
-        plant_in_vr = _RealPort(plant, to_plant).vr
+        ctrl_in, plant_in = _RealPort(controller, to_ctrl), _RealPort(plant, to_plant)
+        # raw functions bound to their buffers (fmpy's wrappers still check the status);
+        # the controller's inputs are set from the plant's read buffer and vice versa
+        p_get, c_get, c_getb = p.getter(pin), c.getter(cin), c.getter(cfl)
+        p_get_after = p.getter(pafter)
+        c_set, p_set = c.setter(ctrl_in, pin), p.setter(plant_in, cin)
+        p_do, c_do = p.stepper(h), c.stepper(h)
 
         for s in (p, c):
             current = s
-            s.slave.enterInitializationMode()
+            s.enter_initialization()
         # consistent initial inputs: controller sees the plant's initial outputs
         current = p
-        p_get(pc, pin.vr, pin.n, pin.buf)
+        p_get()
         current = c
         if n_to_ctrl:
-            c_set(cc, ctrl_in_vr, n_to_ctrl, pin.buf)
+            c_set()
         for s in (p, c):
             current = s
             s.slave.exitInitializationMode()
@@ -312,29 +411,29 @@ def simulate(plant: Fmu, controller: Fmu, spec: RunSpec) -> RunRecord:
         pv, cv, fv, av = pin.view, cin.view, cfl.view, pafter.view
         for k in range(n_steps + 1):
             current = p
-            p_get(pc, pin.vr, pin.n, pin.buf)
+            p_get()
             current = c
-            c_get(cc, cin.vr, cin.n, cin.buf)
+            c_get()
             if cfl.n:
-                c_getb(cc, cfl.vr, cfl.n, cfl.buf)
+                c_getb()
             rec_p[k] = pv
             rec_c[k] = cv
             rec_f[k] = fv
             if n_to_ctrl:
-                c_set(cc, ctrl_in_vr, n_to_ctrl, pin.buf)
+                c_set()
             current = p
             if n_to_plant:
-                p_set(pc, plant_in_vr, n_to_plant, cin.buf)
+                p_set()
             applied[k] = cv[:n_to_plant]
             if pafter.n:
-                p_get(pc, pafter.vr, pafter.n, pafter.buf)
+                p_get_after()
                 rec_a[k] = av
             if k == n_steps:
                 break
             t = k * h
-            p_do(pc, t, h, 1)
+            p_do(t)
             current = c
-            c_do(cc, t, h, 1)
+            c_do(t)
     except FMICallException as exc:
         who = current.fmu.model_identifier if current is not None else "FMU"
         detail = current.last_error() if current is not None else ""
@@ -371,12 +470,20 @@ def simulate(plant: Fmu, controller: Fmu, spec: RunSpec) -> RunRecord:
 
 def output_dependencies(fmu: Fmu, name: str) -> list[str] | None:
     """The declared dependencies of an output: names, or None when the attribute
-    is absent (which in FMI 2.0 means: depends on every input)."""
+    is absent (which in FMI 2.0 and 3.0 means: depends on every input)."""
     import xml.etree.ElementTree as ET
 
     with zipfile.ZipFile(fmu.path) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
     variables = root.find("ModelVariables")
+    if fmu.fmi3:
+        # FMI 3.0: <Output valueReference=".." dependencies="vr vr .."/>
+        by_vr = {int(v.get("valueReference")): v.get("name") for v in variables}
+        for u in root.findall("ModelStructure/Output"):
+            if by_vr.get(int(u.get("valueReference"))) == name:
+                deps = u.get("dependencies")
+                return None if deps is None else [by_vr[int(vr)] for vr in deps.split()]
+        return None
     by_index = [sv.get("name") for sv in variables.findall("ScalarVariable")]
     outputs = root.find("ModelStructure/Outputs")
     if outputs is None:

@@ -9,6 +9,15 @@ from __future__ import annotations
 
 PLANT_FMU = "HeavyVehicle7Dof.fmu"
 CONTROLLER_FMU = "CfabcController.fmu"
+#: where the packaging puts the FMI 3.0 pair, below the FMI 2.0 pair's folder
+FMI3_SUBDIR = "fmi3"
+
+
+def fmu_dir(dist, fmi: int):
+    """The folder of the FMI ``fmi`` pair: ``dist`` for FMI 2.0, ``dist/fmi3`` for 3.0."""
+    from pathlib import Path
+
+    return Path(dist) / FMI3_SUBDIR if fmi == 3 else Path(dist)
 
 STATIONS = (1, 2, 3, 4)
 STATION_LABELS = {1: "FR", 2: "FL", 3: "RR", 4: "RL"}

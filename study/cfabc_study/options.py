@@ -17,6 +17,18 @@ def positive(text: str) -> float:
     return v
 
 
+def fmi_version(text: str) -> int:
+    """2 or 3 (also written 2.0 or 3.0): the FMI version of the FMU pair."""
+    v = {"2": 2, "2.0": 2, "3": 3, "3.0": 3}.get(text.strip())
+    if v is None:
+        raise argparse.ArgumentTypeError(f"invalid FMI version '{text}' (choose 2 or 3)")
+    return v
+
+
+FMI_HELP = ("FMI version of the FMU pair: 2 (the FMUs in --dist) or 3 (those in --dist/fmi3); "
+            "each FMU's own modelDescription.xml decides how it is driven (default: 2)")
+
+
 def positive_int(text: str) -> int:
     """A whole number of at least 1."""
     try:

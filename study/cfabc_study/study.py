@@ -426,6 +426,8 @@ class StudyResult:
     errors: list[str] = field(default_factory=list)
     wall_time: float = 0.0
     n_runs: int = 0
+    #: (path, fmiVersion) of the plant and the controller
+    fmus: list = field(default_factory=list)
 
 
 def run_study(dist: Path, scenario: Scenario, seeds: list[int], keys: list[str], sweep_scales, jobs: int,
@@ -519,7 +521,8 @@ def run_study(dist: Path, scenario: Scenario, seeds: list[int], keys: list[str],
     return StudyResult(scenario=scenario, seeds=list(seeds), strategies=table_strats, metrics=all_metrics,
                        records=records, sweep=sweep, tolerance=tolerance, tolerance_rule=rule, matched=matched,
                        feedthrough=ctx.feedthrough, errors=errors, wall_time=time.perf_counter() - t0,
-                       n_runs=len(outcomes))
+                       n_runs=len(outcomes),
+                       fmus=[(f.path, f.md.fmiVersion) for f in (ctx.plant, ctx.controller)])
 
 
 def summary(values: list[float]) -> tuple[float, float]:

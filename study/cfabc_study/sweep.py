@@ -57,7 +57,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from .options import positive, positive_int
+from .names import CONTROLLER_FMU, PLANT_FMU, fmu_dir
+from .options import FMI_HELP, fmi_version, positive, positive_int
 
 PROG = "cfabc_study.sweep"
 
@@ -269,7 +270,7 @@ def default_workers() -> int:
 
 
 def fmu_variable_names(path: Path) -> set[str]:
-    """The ScalarVariable names of an FMU (raises SweepError if it is not one)."""
+    """The variable names of an FMU, FMI 2.0 or 3.0 (raises SweepError if it is not one)."""
     if not path.is_file():
         raise SweepError(f"FMU not found: {path} (build the FMUs with `cargo run --release -p packaging`)")
     try:
@@ -277,7 +278,8 @@ def fmu_variable_names(path: Path) -> set[str]:
             root = ET.fromstring(z.read("modelDescription.xml"))
     except (zipfile.BadZipFile, KeyError, ET.ParseError, OSError) as exc:
         raise SweepError(f"cannot read {path}: {exc}") from None
-    return {sv.get("name", "") for sv in root.iter("ScalarVariable")}
+    variables = root.find("ModelVariables")
+    return {v.get("name", "") for v in (variables if variables is not None else [])}
 
 
 def check_names(names: Sequence[str], plant: set[str], controller: set[str], what: str) -> None:
@@ -521,6 +523,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="use an existing dask scheduler, e.g. tcp://host:8786, instead of a LocalCluster")
     p.add_argument("--dist", type=Path, default=root / "dist",
                    help="folder with HeavyVehicle7Dof.fmu and CfabcController.fmu (default: %(default)s)")
+    p.add_argument("--fmi", type=fmi_version, default=2, metavar="{2,3}", help=FMI_HELP)
     p.add_argument("--runner", type=Path, default=None,
                    help="the cosim-run binary (default: target/release/cosim-run, built if missing)")
     p.add_argument("--no-build", action="store_true", help="never build the runner; fail if it is missing")
@@ -557,8 +560,9 @@ def plan_from_args(args: argparse.Namespace) -> Plan:
     steps = round(args.duration / args.step)
     if steps < 1 or abs(steps * args.step - args.duration) > 1e-9 * args.duration:
         raise SweepError(f"--duration {args.duration:g} is not a multiple of --step {args.step:g}")
-    plant = args.dist / "HeavyVehicle7Dof.fmu"
-    controller = args.dist / "CfabcController.fmu"
+    folder = fmu_dir(args.dist, args.fmi)
+    plant = folder / PLANT_FMU
+    controller = folder / CONTROLLER_FMU
     plant_names, controller_names = fmu_variable_names(plant), fmu_variable_names(controller)
     check_names([n for n, _ in args.fixed], plant_names, controller_names, "--set")
     gain_sets = tuple(args.gains) if args.gains else ((),)
