@@ -5,7 +5,7 @@
 //! `cargo run --release -p abi-conformance --example fmu_cycles -- [cycles] [steps]`
 //! (defaults 1000 and 10).
 
-use abi_conformance::{both, Kind, State, Status, STEP};
+use abi_conformance::{both, AnyFmu, AnyInstance, Kind, State, Status, STEP};
 use std::process::ExitCode;
 
 fn cycle(fmu: &'static abi_conformance::Fmu, steps: usize) -> Result<(), String> {

@@ -4,7 +4,8 @@
 
 use crate::locate::{self, CONTROLLER, PLANT};
 use crate::logger::{callback_functions, Callbacks, LogRecord, LogSink};
-use crate::md::{Kind, ModelDescription};
+use crate::master::{AnyFmu, AnyInstance, FmuState, State, Version};
+use crate::md::ModelDescription;
 use crate::status::Status;
 use fmi_sys::fmi2 as h;
 use fmi_sys::fmi2::Fmi2Binding;
@@ -108,37 +109,55 @@ fn missing_functions(b: &Fmi2Binding) -> Vec<&'static str> {
         .collect()
 }
 
+/// The unpacked FMU's `modelDescription.xml`, checked to describe `model_identifier` in
+/// `fmi_version`.
+pub(crate) fn read_description(
+    dir: &Path,
+    archive: &Path,
+    model_identifier: &str,
+    fmi_version: &str,
+) -> Result<ModelDescription, String> {
+    let xml_path = dir.join("modelDescription.xml");
+    let xml = std::fs::read_to_string(&xml_path).map_err(|e| format!("{}: {e}", xml_path.display()))?;
+    let md = ModelDescription::parse(&xml).map_err(|e| format!("{}: {e}", xml_path.display()))?;
+    if md.model_identifier != model_identifier || md.fmi_version != fmi_version {
+        return Err(format!(
+            "{}: modelIdentifier {} of FMI {}, expected {model_identifier} of FMI {fmi_version}",
+            archive.display(),
+            md.model_identifier,
+            md.fmi_version
+        ));
+    }
+    Ok(md)
+}
+
+/// dlopens `library` with every symbol resolved up front.
+pub(crate) fn open_library(library: &Path) -> Result<libloading::Library, String> {
+    // SAFETY: loading runs the library's initialisers; ours are Rust cdylibs built by this
+    // workspace, whose initialisers are the standard runtime's. RTLD_NOW resolves every
+    // symbol up front, so a missing dependency fails here and not in the middle of a test.
+    let opened = unsafe {
+        libloading::os::unix::Library::open(
+            Some(library),
+            libloading::os::unix::RTLD_NOW | libloading::os::unix::RTLD_LOCAL,
+        )
+    }
+    .map_err(|e| format!("dlopen {}: {e}", library.display()))?;
+    Ok(libloading::Library::from(opened))
+}
+
 impl Fmu {
     fn load(model_identifier: &'static str) -> Result<Fmu, String> {
         let archive = locate::packaged_fmu(model_identifier)?;
         let dir = locate::unpack(&archive, model_identifier)?;
-        let xml_path = dir.join("modelDescription.xml");
-        let xml = std::fs::read_to_string(&xml_path).map_err(|e| format!("{}: {e}", xml_path.display()))?;
-        let md = ModelDescription::parse(&xml).map_err(|e| format!("{}: {e}", xml_path.display()))?;
-        if md.model_identifier != model_identifier {
-            return Err(format!(
-                "{}: modelIdentifier is {}, expected {model_identifier}",
-                archive.display(),
-                md.model_identifier
-            ));
-        }
+        let md = read_description(&dir, &archive, model_identifier, "2.0")?;
         let library = dir
             .join("binaries")
             .join("linux64")
             .join(format!("{model_identifier}.so"));
-        // SAFETY: loading runs the library's initialisers; ours are Rust cdylibs built by this
-        // workspace, whose initialisers are the standard runtime's. RTLD_NOW resolves every
-        // symbol up front, so a missing dependency fails here and not in the middle of a test.
-        let opened = unsafe {
-            libloading::os::unix::Library::open(
-                Some(&library),
-                libloading::os::unix::RTLD_NOW | libloading::os::unix::RTLD_LOCAL,
-            )
-        }
-        .map_err(|e| format!("dlopen {}: {e}", library.display()))?;
         // SAFETY: the symbols are looked up by their FMI names and typed with the fmi-sys
         // bindings generated from the FMI 2.0 headers, which the FMUs implement.
-        let api = unsafe { Fmi2Binding::from_library(libloading::Library::from(opened)) }
+        let api = unsafe { Fmi2Binding::from_library(open_library(&library)?) }
             .map_err(|e| format!("bind {}: {e}", library.display()))?;
         let missing = missing_functions(&api);
         if !missing.is_empty() {
@@ -163,10 +182,6 @@ impl Fmu {
     /// `file:///…/resources` with the path percent-encoded, as fmpy passes it.
     pub fn resources_uri(&self) -> String {
         file_uri(&self.resources_dir(), 3)
-    }
-
-    pub fn is_plant(&self) -> bool {
-        self.model_identifier == PLANT
     }
 
     /// Default instantiation options: capturing logger, loggingOn, the packaged GUID and
@@ -214,12 +229,6 @@ impl Fmu {
         }
     }
 
-    /// Instantiates with [`Fmu::options`]; panics (with the FMU's log) on NULL.
-    pub fn instantiate(&'static self, name: &str) -> Instance {
-        self.instantiate_with(&self.options(name))
-            .unwrap_or_else(|log| panic!("{}: fmi2Instantiate returned NULL: {log:#?}", self.model_identifier))
-    }
-
     /// Instantiates with `options`; the log of a failed instantiation as the error.
     pub fn instantiate_with(&'static self, options: &InstantiateOptions) -> Result<Instance, Vec<LogRecord>> {
         let log = LogSink::new();
@@ -235,6 +244,33 @@ impl Fmu {
             time: 0.0,
             snapshot: None,
         })
+    }
+}
+
+impl AnyFmu for Fmu {
+    type Instance = Instance;
+    const VERSION: Version = Version::Fmi2;
+
+    fn plant() -> &'static Fmu {
+        plant()
+    }
+
+    fn controller() -> &'static Fmu {
+        controller()
+    }
+
+    fn model_identifier(&self) -> &'static str {
+        self.model_identifier
+    }
+
+    fn model_description(&'static self) -> &'static ModelDescription {
+        &self.md
+    }
+
+    fn instantiate_with_token(&'static self, name: &str, token: Option<&str>) -> Result<Instance, Vec<LogRecord>> {
+        let mut options = self.options(name);
+        options.guid = token.map(str::to_string);
+        self.instantiate_with(&options)
     }
 }
 
@@ -286,33 +322,6 @@ pub struct InstantiateOptions {
     pub logging_on: bool,
 }
 
-/// The FMI 2.0 Co-Simulation states a master can bring an instance into (StartAndEnd is
-/// "no instance"; StepInProgress, StepFailed and StepCanceled never occur with
-/// synchronous steps that either succeed or fail with Error).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum State {
-    Instantiated,
-    InitializationMode,
-    StepComplete,
-    Terminated,
-    Error,
-}
-
-impl State {
-    pub const REACHABLE: [State; 5] = [
-        State::Instantiated,
-        State::InitializationMode,
-        State::StepComplete,
-        State::Terminated,
-        State::Error,
-    ];
-
-    /// Whether the getters may be called (FMI 2.0 state table).
-    pub fn allows_get(self) -> bool {
-        self != State::Instantiated
-    }
-}
-
 /// A master-side instance: the component, the sink its logger writes to, and the
 /// communication time the master keeps. Frees the component on drop.
 pub struct Instance {
@@ -324,7 +333,7 @@ pub struct Instance {
     pub name: String,
     /// The master's current communication point.
     pub time: f64,
-    /// An FMU state taken in StepComplete by [`Instance::drive_to`] before it moved on.
+    /// An FMU state taken in StepComplete by [`AnyInstance::drive_to`] before it moved on.
     snapshot: Option<h::fmi2FMUstate>,
 }
 
@@ -334,17 +343,6 @@ pub struct Instance {
 // Mutex.
 unsafe impl Send for Instance {}
 
-fn expect_ok(status: Status, what: &str, inst: &Instance) {
-    assert_eq!(
-        status,
-        Status::OK,
-        "{} `{}`: {what} failed; log: {:#?}",
-        inst.fmu.model_identifier,
-        inst.name,
-        inst.log.records()
-    );
-}
-
 impl Instance {
     pub fn c(&self) -> h::fmi2Component {
         self.c
@@ -352,27 +350,6 @@ impl Instance {
 
     pub fn api(&self) -> &'static Fmi2Binding {
         &self.fmu.api
-    }
-
-    pub fn md(&self) -> &'static ModelDescription {
-        &self.fmu.md
-    }
-
-    pub fn log(&self) -> &LogSink {
-        &self.log
-    }
-
-    pub fn set_debug_logging(&self, on: bool, categories: &[&str]) -> Status {
-        let owned: Vec<CString> = categories
-            .iter()
-            .map(|c| CString::new(*c).expect("no NUL in categories"))
-            .collect();
-        let pointers: Vec<h::fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
-        // SAFETY: `pointers` holds `categories.len()` valid strings for the call.
-        Status(unsafe {
-            self.api()
-                .fmi2SetDebugLogging(self.c, on as h::fmi2Boolean, pointers.len(), pointers.as_ptr())
-        })
     }
 
     pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Status {
@@ -398,163 +375,6 @@ impl Instance {
         Status(unsafe { self.api().fmi2EnterInitializationMode(self.c) })
     }
 
-    pub fn exit_initialization_mode(&self) -> Status {
-        // SAFETY: a live component.
-        Status(unsafe { self.api().fmi2ExitInitializationMode(self.c) })
-    }
-
-    pub fn terminate(&self) -> Status {
-        // SAFETY: a live component.
-        Status(unsafe { self.api().fmi2Terminate(self.c) })
-    }
-
-    pub fn reset(&mut self) -> Status {
-        // SAFETY: a live component.
-        let status = Status(unsafe { self.api().fmi2Reset(self.c) });
-        if status == Status::OK {
-            self.time = 0.0;
-        }
-        status
-    }
-
-    /// `fmi2DoStep` from the master's current time; the time advances on OK.
-    pub fn do_step(&mut self, h: f64) -> Status {
-        let status = self.do_step_at(self.time, h);
-        if status == Status::OK {
-            self.time += h;
-        }
-        status
-    }
-
-    /// `fmi2DoStep` from `t`, whatever the master's time.
-    pub fn do_step_at(&self, t: f64, h: f64) -> Status {
-        // SAFETY: a live component and plain values.
-        Status(unsafe { self.api().fmi2DoStep(self.c, t, h, h::fmi2True as h::fmi2Boolean) })
-    }
-
-    pub fn get_real(&self, vrs: &[u32]) -> (Status, Vec<f64>) {
-        let mut values = vec![f64::NAN; vrs.len()];
-        // SAFETY: both arrays hold vrs.len() elements.
-        let s = unsafe {
-            self.api()
-                .fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr())
-        };
-        (Status(s), values)
-    }
-
-    pub fn get_integer(&self, vrs: &[u32]) -> (Status, Vec<i32>) {
-        let mut values = vec![i32::MIN; vrs.len()];
-        // SAFETY: both arrays hold vrs.len() elements.
-        let s = unsafe {
-            self.api()
-                .fmi2GetInteger(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr())
-        };
-        (Status(s), values)
-    }
-
-    pub fn get_boolean(&self, vrs: &[u32]) -> (Status, Vec<i32>) {
-        let mut values = vec![-7; vrs.len()];
-        // SAFETY: both arrays hold vrs.len() elements.
-        let s = unsafe {
-            self.api()
-                .fmi2GetBoolean(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr())
-        };
-        (Status(s), values)
-    }
-
-    pub fn set_real(&self, vrs: &[u32], values: &[f64]) -> Status {
-        assert_eq!(vrs.len(), values.len());
-        // SAFETY: both arrays hold vrs.len() elements.
-        Status(unsafe { self.api().fmi2SetReal(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) })
-    }
-
-    pub fn set_integer(&self, vrs: &[u32], values: &[i32]) -> Status {
-        assert_eq!(vrs.len(), values.len());
-        // SAFETY: both arrays hold vrs.len() elements.
-        Status(unsafe {
-            self.api()
-                .fmi2SetInteger(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr())
-        })
-    }
-
-    pub fn set_boolean(&self, vrs: &[u32], values: &[i32]) -> Status {
-        assert_eq!(vrs.len(), values.len());
-        // SAFETY: both arrays hold vrs.len() elements.
-        Status(unsafe {
-            self.api()
-                .fmi2SetBoolean(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr())
-        })
-    }
-
-    pub fn real(&self, name: &str) -> (Status, f64) {
-        let (s, v) = self.get_real(&[self.md().vr(name)]);
-        (s, v[0])
-    }
-
-    pub fn set_real_by_name(&self, name: &str, value: f64) -> Status {
-        self.set_real(&[self.md().vr(name)], &[value])
-    }
-
-    pub fn set_integer_by_name(&self, name: &str, value: i32) -> Status {
-        self.set_integer(&[self.md().vr(name)], &[value])
-    }
-
-    pub fn get_fmu_state(&self) -> (Status, h::fmi2FMUstate) {
-        let mut state: h::fmi2FMUstate = ptr::null_mut();
-        // SAFETY: `state` is a writable slot holding NULL.
-        let s = unsafe { self.api().fmi2GetFMUstate(self.c, &mut state) };
-        (Status(s), state)
-    }
-
-    /// `fmi2GetFMUstate` into an existing state, which the FMU overwrites.
-    pub fn update_fmu_state(&self, state: &mut h::fmi2FMUstate) -> Status {
-        // SAFETY: `state` is a writable slot holding a state of this instance.
-        Status(unsafe { self.api().fmi2GetFMUstate(self.c, state) })
-    }
-
-    // An fmi2FMUstate is an opaque handle: our FMUs look it up in their own table and
-    // refuse an unknown one without dereferencing it, which the misuse tests rely on.
-    #[allow(clippy::not_unsafe_ptr_arg_deref)]
-    pub fn set_fmu_state(&self, state: h::fmi2FMUstate) -> Status {
-        // SAFETY: the FMU only uses `state` as a key it handed out (never dereferences a
-        // pointer it does not know).
-        Status(unsafe { self.api().fmi2SetFMUstate(self.c, state) })
-    }
-
-    pub fn free_fmu_state(&self, state: &mut h::fmi2FMUstate) -> Status {
-        // SAFETY: `state` is a writable slot.
-        Status(unsafe { self.api().fmi2FreeFMUstate(self.c, state) })
-    }
-
-    // An fmi2FMUstate is an opaque handle: our FMUs look it up in their own table and
-    // refuse an unknown one without dereferencing it, which the misuse tests rely on.
-    #[allow(clippy::not_unsafe_ptr_arg_deref)]
-    pub fn serialize_fmu_state(&self, state: h::fmi2FMUstate) -> (Status, Vec<u8>) {
-        let mut size = 0usize;
-        // SAFETY: `size` is a writable slot.
-        let s = Status(unsafe { self.api().fmi2SerializedFMUstateSize(self.c, state, &mut size) });
-        if s != Status::OK {
-            return (s, Vec::new());
-        }
-        let mut bytes = vec![0u8; size];
-        // SAFETY: `bytes` holds `size` writable bytes.
-        let s = Status(unsafe {
-            self.api()
-                .fmi2SerializeFMUstate(self.c, state, bytes.as_mut_ptr() as *mut h::fmi2Byte, size)
-        });
-        (s, bytes)
-    }
-
-    pub fn deserialize_fmu_state(&self, bytes: &[u8]) -> (Status, h::fmi2FMUstate) {
-        let mut state: h::fmi2FMUstate = ptr::null_mut();
-        // SAFETY: `bytes` holds bytes.len() readable bytes; `state` is a writable slot.
-        let s = unsafe {
-            self.api()
-                .fmi2DeSerializeFMUstate(self.c, bytes.as_ptr() as *const h::fmi2Byte, bytes.len(), &mut state)
-        };
-        (Status(s), state)
-    }
-
     pub fn get_status(&self, kind: h::fmi2StatusKind) -> (Status, Status) {
         let mut value = h::fmi2Status_fmi2Pending;
         // SAFETY: `value` is a writable slot.
@@ -575,70 +395,173 @@ impl Instance {
         let s = unsafe { self.api().fmi2GetBooleanStatus(self.c, kind, &mut value) };
         (Status(s), value)
     }
+}
 
-    /// An FMU state of this instance: a fresh one if the current state allows it, else the
-    /// one [`Instance::drive_to`] took in StepComplete.
-    pub fn some_fmu_state(&self) -> h::fmi2FMUstate {
-        let mark = self.log.len();
-        let (s, state) = self.get_fmu_state();
-        if s == Status::OK {
-            return state;
-        }
-        self.log.truncate(mark);
-        self.snapshot.unwrap_or(ptr::null_mut())
+impl AnyInstance for Instance {
+    type Fmu = Fmu;
+
+    fn fmu(&self) -> &'static Fmu {
+        self.fmu
     }
 
-    /// Brings a freshly instantiated instance into `target` through the normal call
-    /// sequence: SetupExperiment(0, no stop time), Enter/ExitInitializationMode, three
-    /// steps of [`STEP`]; then Terminate, or, for the Error state, a step of 1e9 s, which
-    /// the models refuse (more than 1e7 solver steps) with fmi2Error (should that ever
-    /// leave the instance in StepComplete: a step with every input at 1e300, a numerical
-    /// blow-up). Panics if the state is not reached.
-    pub fn drive_to(&mut self, target: State) {
-        if target == State::Instantiated {
-            return;
+    fn instance_name(&self) -> &str {
+        &self.name
+    }
+
+    fn log(&self) -> &LogSink {
+        &self.log
+    }
+
+    fn time(&self) -> f64 {
+        self.time
+    }
+
+    fn set_time(&mut self, t: f64) {
+        self.time = t;
+    }
+
+    fn set_debug_logging(&self, on: bool, categories: &[&str]) -> Status {
+        let owned: Vec<CString> = categories
+            .iter()
+            .map(|c| CString::new(*c).expect("no NUL in categories"))
+            .collect();
+        let pointers: Vec<h::fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
+        // SAFETY: `pointers` holds `categories.len()` valid strings for the call.
+        Status(unsafe {
+            self.api()
+                .fmi2SetDebugLogging(self.c, on as h::fmi2Boolean, pointers.len(), pointers.as_ptr())
+        })
+    }
+
+    fn enter_initialization(&mut self, start: f64, stop: Option<f64>) -> Status {
+        match self.setup_experiment(start, stop) {
+            Status::OK => self.enter_initialization_mode(),
+            refused => refused,
         }
-        expect_ok(self.setup_experiment(0.0, None), "fmi2SetupExperiment", self);
-        expect_ok(self.enter_initialization_mode(), "fmi2EnterInitializationMode", self);
-        if target == State::InitializationMode {
-            return;
+    }
+
+    fn exit_initialization_mode(&self) -> Status {
+        // SAFETY: a live component.
+        Status(unsafe { self.api().fmi2ExitInitializationMode(self.c) })
+    }
+
+    fn terminate(&self) -> Status {
+        // SAFETY: a live component.
+        Status(unsafe { self.api().fmi2Terminate(self.c) })
+    }
+
+    fn reset(&mut self) -> Status {
+        // SAFETY: a live component.
+        let status = Status(unsafe { self.api().fmi2Reset(self.c) });
+        if status == Status::OK {
+            self.time = 0.0;
         }
-        expect_ok(self.exit_initialization_mode(), "fmi2ExitInitializationMode", self);
-        for _ in 0..3 {
-            expect_ok(self.do_step(STEP), "fmi2DoStep", self);
-        }
-        if target == State::StepComplete {
-            return;
-        }
-        let (s, snapshot) = self.get_fmu_state();
-        expect_ok(s, "fmi2GetFMUstate", self);
-        self.snapshot = Some(snapshot);
-        match target {
-            State::Terminated => expect_ok(self.terminate(), "fmi2Terminate", self),
-            _ => {
-                let mark = self.log.len();
-                let status = self.do_step(1e9);
-                if status == Status::OK || self.probe_state() != Some(State::Error) {
-                    // Second route: a numerical blow-up from absurd inputs.
-                    let inputs: Vec<u32> = self
-                        .md()
-                        .of_kind(Kind::Real)
-                        .filter(|v| v.is_input())
-                        .map(|v| v.value_reference)
-                        .collect();
-                    self.set_real(&inputs, &vec![1e300; inputs.len()]);
-                    self.do_step(STEP);
-                }
-                self.log.truncate(mark);
-            }
-        }
-        let probed = self.probe_state();
-        assert_eq!(
-            probed,
-            Some(target),
-            "{}: could not drive the instance into {target:?}",
-            self.fmu.model_identifier
-        );
+        status
+    }
+
+    fn do_step_at(&self, t: f64, h: f64) -> Status {
+        // SAFETY: a live component and plain values.
+        Status(unsafe { self.api().fmi2DoStep(self.c, t, h, h::fmi2True as h::fmi2Boolean) })
+    }
+
+    fn get_real(&self, vrs: &[u32]) -> (Status, Vec<f64>) {
+        let mut values = vec![f64::NAN; vrs.len()];
+        // SAFETY: both arrays hold vrs.len() elements.
+        let s = unsafe {
+            self.api()
+                .fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr())
+        };
+        (Status(s), values)
+    }
+
+    fn get_integer(&self, vrs: &[u32]) -> (Status, Vec<i32>) {
+        let mut values = vec![i32::MIN; vrs.len()];
+        // SAFETY: both arrays hold vrs.len() elements.
+        let s = unsafe {
+            self.api()
+                .fmi2GetInteger(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr())
+        };
+        (Status(s), values)
+    }
+
+    fn get_boolean(&self, vrs: &[u32]) -> (Status, Vec<i32>) {
+        let mut values = vec![-7; vrs.len()];
+        // SAFETY: both arrays hold vrs.len() elements.
+        let s = unsafe {
+            self.api()
+                .fmi2GetBoolean(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr())
+        };
+        (Status(s), values)
+    }
+
+    fn set_real(&self, vrs: &[u32], values: &[f64]) -> Status {
+        assert_eq!(vrs.len(), values.len());
+        // SAFETY: both arrays hold vrs.len() elements.
+        Status(unsafe { self.api().fmi2SetReal(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) })
+    }
+
+    fn set_integer(&self, vrs: &[u32], values: &[i32]) -> Status {
+        assert_eq!(vrs.len(), values.len());
+        // SAFETY: both arrays hold vrs.len() elements.
+        Status(unsafe {
+            self.api()
+                .fmi2SetInteger(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr())
+        })
+    }
+
+    fn set_boolean(&self, vrs: &[u32], values: &[i32]) -> Status {
+        assert_eq!(vrs.len(), values.len());
+        // SAFETY: both arrays hold vrs.len() elements.
+        Status(unsafe {
+            self.api()
+                .fmi2SetBoolean(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr())
+        })
+    }
+
+    fn update_fmu_state(&self, state: &mut FmuState) -> Status {
+        // SAFETY: `state` is a writable slot.
+        Status(unsafe { self.api().fmi2GetFMUstate(self.c, state) })
+    }
+
+    // An FMU state is an opaque handle the FMU looks up in its own table (see the trait).
+    #[allow(clippy::not_unsafe_ptr_arg_deref)]
+    fn set_fmu_state(&self, state: FmuState) -> Status {
+        // SAFETY: the FMU only uses `state` as a key it handed out (never dereferences a
+        // pointer it does not know).
+        Status(unsafe { self.api().fmi2SetFMUstate(self.c, state) })
+    }
+
+    fn free_fmu_state(&self, state: &mut FmuState) -> Status {
+        // SAFETY: `state` is a writable slot.
+        Status(unsafe { self.api().fmi2FreeFMUstate(self.c, state) })
+    }
+
+    unsafe fn serialized_size_into(&self, state: FmuState, size: *mut usize) -> Status {
+        // SAFETY: per this function's contract; `state` is only used as a key.
+        Status(unsafe { self.api().fmi2SerializedFMUstateSize(self.c, state, size) })
+    }
+
+    unsafe fn serialize_into(&self, state: FmuState, buffer: *mut u8, size: usize) -> Status {
+        // SAFETY: per this function's contract.
+        Status(unsafe {
+            self.api()
+                .fmi2SerializeFMUstate(self.c, state, buffer as *mut h::fmi2Byte, size)
+        })
+    }
+
+    unsafe fn deserialize_from(&self, buffer: *const u8, size: usize, state: *mut FmuState) -> Status {
+        // SAFETY: per this function's contract.
+        Status(unsafe {
+            self.api()
+                .fmi2DeSerializeFMUstate(self.c, buffer as *const h::fmi2Byte, size, state)
+        })
+    }
+
+    fn fmu_time(&self) -> Option<f64> {
+        let mark = self.log.len();
+        let (s, t) = self.get_real_status(h::fmi2StatusKind_fmi2LastSuccessfulTime);
+        self.log.truncate(mark);
+        (s == Status::OK).then_some(t)
     }
 
     /// Infers the state from three calls that change nothing (FMI 2.0 state table, and
@@ -652,7 +575,7 @@ impl Instance {
     /// | StepComplete       | OK      | OK      | OK        |
     /// | Terminated         | OK      | Error   | OK        |
     /// | Error              | OK      | Error   | Error     |
-    pub fn probe_state(&self) -> Option<State> {
+    fn probe_state(&self) -> Option<State> {
         let mark = self.log.len();
         let vr = [0u32; 1];
         let mut value = [0.0f64; 1];
@@ -678,47 +601,23 @@ impl Instance {
         }
     }
 
-    /// Every Real, Integer and Boolean variable read in one call per type: status OK, every
-    /// Real finite, every Boolean 0 or 1.
-    pub fn check_getters_finite(&self) -> Result<(), String> {
-        let md = self.md();
-        let reals = md.value_references(Kind::Real);
-        let (s, values) = self.get_real(&reals);
-        if s != Status::OK {
-            return Err(format!(
-                "fmi2GetReal of all Reals returned {s:?}; log: {:#?}",
-                self.log.records()
-            ));
+    /// FMI 2.0: every message comes with the format "%s" and this instance's name.
+    fn version_record_problem(&self, r: &LogRecord) -> Option<String> {
+        if r.format != "%s" {
+            return Some(format!("message logged with a format other than \"%s\": {r:?}"));
         }
-        for (v, x) in md.of_kind(Kind::Real).zip(&values) {
-            if !x.is_finite() {
-                return Err(format!("{} = {x} is not finite", v.name));
-            }
+        if r.instance_name != self.name {
+            return Some(format!("wrong instanceName in {r:?}"));
         }
-        let (s, _) = self.get_integer(&md.value_references(Kind::Integer));
-        if s != Status::OK {
-            return Err(format!("fmi2GetInteger of all Integers returned {s:?}"));
-        }
-        let (s, booleans) = self.get_boolean(&md.value_references(Kind::Boolean));
-        if s != Status::OK {
-            return Err(format!("fmi2GetBoolean of all Booleans returned {s:?}"));
-        }
-        if let Some((v, b)) = md
-            .of_kind(Kind::Boolean)
-            .zip(&booleans)
-            .find(|(_, &b)| b != 0 && b != 1)
-        {
-            return Err(format!("{} = {b} is not fmi2True or fmi2False", v.name));
-        }
-        Ok(())
+        None
     }
 
-    /// Every Real variable as raw bits, in model-description order: the fingerprint the
-    /// determinism tests compare.
-    pub fn real_bits(&self) -> Vec<u64> {
-        let (s, values) = self.get_real(&self.md().value_references(Kind::Real));
-        expect_ok(s, "fmi2GetReal of all Reals", self);
-        values.into_iter().map(f64::to_bits).collect()
+    fn snapshot(&self) -> Option<FmuState> {
+        self.snapshot
+    }
+
+    fn set_snapshot(&mut self, state: FmuState) {
+        self.snapshot = Some(state);
     }
 }
 

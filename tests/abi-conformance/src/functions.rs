@@ -1,7 +1,8 @@
 //! The 34 functions of FMI 2.0 Co-Simulation as data: where the state table allows
 //! each, what a well-formed call returns where it is allowed, and such a call.
 
-use crate::fmu::{Fmu, Instance, State, STEP};
+use crate::fmu::{Fmu, Instance, STEP};
+use crate::master::{AnyInstance, State};
 use crate::md::Kind;
 use crate::status::Status;
 use fmi_sys::fmi2 as h;

@@ -9,16 +9,22 @@
 //! `tests/valgrind.sh`.
 
 pub mod fmu;
+pub mod fmu3;
 pub mod functions;
 pub mod locate;
+pub mod locate3;
 pub mod logger;
+pub mod logger3;
+pub mod master;
 pub mod md;
 pub mod status;
 
 pub use fmi_sys;
-pub use fmu::{both, controller, file_uri, plant, Fmu, Instance, InstantiateOptions, State, STEP};
+pub use fmu::{both, controller, file_uri, plant, Fmu, Instance, InstantiateOptions, STEP};
+pub use fmu3::{controller3, plant3, Fmu3, Instance3, Options3, StepOutcome};
 pub use functions::{Allowed, Function, Outcome};
 pub use logger::{stray_records, Callbacks, LogRecord, LogSink, DECLARED_CATEGORIES};
+pub use master::{AnyFmu, AnyInstance, FmuState, Op, State, Version};
 pub use md::{Kind, ModelDescription, Variable};
 pub use status::Status;
 

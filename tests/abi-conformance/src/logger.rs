@@ -20,10 +20,12 @@ compile_error!("the capturing logger relies on the x86_64 SysV / AArch64 Linux c
 /// One message the FMU sent to the logger.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LogRecord {
+    /// The `instanceName` argument; FMI 3.0's `logMessage` has none (empty).
     pub instance_name: String,
     pub status: Status,
     pub category: String,
-    /// The format string; always `"%s"` from our runtime.
+    /// The format string; always `"%s"` from our runtime. FMI 3.0's `logMessage` takes
+    /// the finished message and no format (empty).
     pub format: String,
     /// The formatted message: the `%s` argument, or the format itself for any other format.
     pub message: String,
@@ -126,32 +128,51 @@ unsafe extern "C" fn capture(
 ) {
     let record = std::panic::catch_unwind(|| {
         // SAFETY: the FMU passes NUL-terminated strings valid for this call (FMI 2.0 2.1.5).
-        let format = unsafe { text(format) }.unwrap_or_else(|| "<NULL format>".into());
+        let format = unsafe { text_or(format, "format") };
         let message = if format == "%s" {
             // SAFETY: "%s" means the first variadic argument is a string, which arrives in
             // the register of the sixth argument on the targets this module compiles for.
-            unsafe { text(argument) }.unwrap_or_else(|| "<NULL message>".into())
+            unsafe { text_or(argument, "message") }
         } else {
             format.clone()
         };
         LogRecord {
             // SAFETY: as above.
-            instance_name: unsafe { text(instance_name) }.unwrap_or_else(|| "<NULL instanceName>".into()),
+            instance_name: unsafe { text_or(instance_name, "instanceName") },
             status: Status(status),
             // SAFETY: as above.
-            category: unsafe { text(category) }.unwrap_or_else(|| "<NULL category>".into()),
+            category: unsafe { text_or(category, "category") },
             format,
             message,
         }
     });
     let Ok(record) = record else { return };
+    // SAFETY: per this function's contract.
+    unsafe { deliver(environment, record) }
+}
+
+/// Files `record` under the sink whose address is `environment`, or as stray if NULL.
+///
+/// # Safety
+/// `environment` is NULL or the address of a live [`LogSink`]: every componentEnvironment
+/// (FMI 2.0) and instanceEnvironment (FMI 3.0) this crate passes is one that outlives
+/// its instance, and the FMU passes it through.
+pub(crate) unsafe fn deliver(environment: *mut c_void, record: LogRecord) {
     if environment.is_null() {
         lock(&STRAY).push(record);
     } else {
-        // SAFETY: every componentEnvironment this crate passes is the address of a LogSink
-        // that outlives the instance (see `Instance`), and the FMU passes it through.
+        // SAFETY: per this function's contract.
         unsafe { &*(environment as *const LogSink) }.push(record);
     }
+}
+
+/// Reads a C string the FMU passed into a record field; `what` stands in for NULL.
+///
+/// # Safety
+/// As [`text`].
+pub(crate) unsafe fn text_or(p: *const c_char, what: &str) -> String {
+    // SAFETY: forwarded contract.
+    unsafe { text(p) }.unwrap_or_else(|| format!("<NULL {what}>"))
 }
 
 type FixedArguments =

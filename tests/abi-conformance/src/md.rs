@@ -1,6 +1,7 @@
-//! The parts of the packaged `modelDescription.xml` the tests need: GUID, model
-//! identifier and the variable list (names, value references, types, causality,
-//! variability, start values and ranges).
+//! The parts of the packaged `modelDescription.xml` the tests need: GUID (FMI 2.0) or
+//! instantiation token (FMI 3.0), model identifier and the variable list (names, value
+//! references, types, causality, variability, start values and ranges). FMI 3.0's
+//! `Float64` and `Int32` are read as [`Kind::Real`] and [`Kind::Integer`].
 
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
@@ -51,6 +52,9 @@ impl Variable {
 
 #[derive(Debug, Clone)]
 pub struct ModelDescription {
+    /// `fmiVersion`: "2.0" or "3.0".
+    pub fmi_version: String,
+    /// The GUID (FMI 2.0) or the instantiationToken (FMI 3.0).
     pub guid: String,
     pub model_identifier: String,
     pub variables: Vec<Variable>,
@@ -68,9 +72,38 @@ fn attributes(e: &BytesStart) -> Result<HashMap<String, String>, String> {
     Ok(map)
 }
 
+/// A variable from the attributes of its declaration (`ScalarVariable` in FMI 2.0, the
+/// typed element in FMI 3.0) and of its type element (the same element in FMI 3.0).
+fn variable(
+    declaration: &HashMap<String, String>,
+    typed: &HashMap<String, String>,
+    kind: Kind,
+) -> Result<Variable, String> {
+    let name = declaration.get("name").cloned().ok_or("a variable without a name")?;
+    let value_reference = declaration
+        .get("valueReference")
+        .and_then(|v| v.parse().ok())
+        .ok_or_else(|| format!("{name}: no valid valueReference"))?;
+    let default_variability = if kind == Kind::Real { "continuous" } else { "discrete" };
+    Ok(Variable {
+        value_reference,
+        kind,
+        causality: declaration.get("causality").cloned().unwrap_or_else(|| "local".into()),
+        variability: declaration
+            .get("variability")
+            .cloned()
+            .unwrap_or_else(|| default_variability.into()),
+        start: typed.get("start").cloned(),
+        min: typed.get("min").and_then(|v| v.parse().ok()),
+        max: typed.get("max").and_then(|v| v.parse().ok()),
+        name,
+    })
+}
+
 impl ModelDescription {
     pub fn parse(xml: &str) -> Result<ModelDescription, String> {
         let mut reader = Reader::from_str(xml);
+        let mut fmi_version = None;
         let mut guid = None;
         let mut model_identifier = None;
         let mut variables = Vec::new();
@@ -92,11 +125,21 @@ impl ModelDescription {
                 continue;
             }
             let Some(e) = element else { continue };
+            let fmi3 = fmi_version.as_deref() == Some("3.0");
             match e.name().as_ref() {
-                b"fmiModelDescription" => guid = attributes(&e)?.remove("guid"),
+                b"fmiModelDescription" => {
+                    let mut a = attributes(&e)?;
+                    fmi_version = a.remove("fmiVersion");
+                    let token = if fmi_version.as_deref() == Some("3.0") {
+                        "instantiationToken"
+                    } else {
+                        "guid"
+                    };
+                    guid = a.remove(token);
+                }
                 b"CoSimulation" => model_identifier = attributes(&e)?.remove("modelIdentifier"),
-                b"ScalarVariable" => open = Some(attributes(&e)?),
-                tag @ (b"Real" | b"Integer" | b"Boolean" | b"String" | b"Enumeration") => {
+                b"ScalarVariable" if !fmi3 => open = Some(attributes(&e)?),
+                tag @ (b"Real" | b"Integer" | b"Boolean" | b"String" | b"Enumeration") if !fmi3 => {
                     let Some(sv) = open.take() else { continue };
                     let kind = match tag {
                         b"Real" => Kind::Real,
@@ -105,33 +148,37 @@ impl ModelDescription {
                         b"String" => Kind::String,
                         _ => Kind::Enumeration,
                     };
-                    let typed = attributes(&e)?;
-                    let name = sv.get("name").cloned().ok_or("ScalarVariable without a name")?;
-                    let value_reference = sv
-                        .get("valueReference")
-                        .and_then(|v| v.parse().ok())
-                        .ok_or_else(|| format!("{name}: no valid valueReference"))?;
-                    let default_variability = if kind == Kind::Real { "continuous" } else { "discrete" };
-                    variables.push(Variable {
-                        value_reference,
-                        kind,
-                        causality: sv.get("causality").cloned().unwrap_or_else(|| "local".into()),
-                        variability: sv
-                            .get("variability")
-                            .cloned()
-                            .unwrap_or_else(|| default_variability.into()),
-                        start: typed.get("start").cloned(),
-                        min: typed.get("min").and_then(|v| v.parse().ok()),
-                        max: typed.get("max").and_then(|v| v.parse().ok()),
-                        name,
-                    });
+                    variables.push(variable(&sv, &attributes(&e)?, kind)?);
+                }
+                // FMI 3.0: one element per variable, named after its type, directly in
+                // ModelVariables (type definitions are `<Float64Type>` and so on).
+                tag @ (b"Float64" | b"Int32" | b"Boolean" | b"String" | b"Enumeration") if fmi3 => {
+                    let kind = match tag {
+                        b"Float64" => Kind::Real,
+                        b"Int32" => Kind::Integer,
+                        b"Boolean" => Kind::Boolean,
+                        b"String" => Kind::String,
+                        _ => Kind::Enumeration,
+                    };
+                    let a = attributes(&e)?;
+                    variables.push(variable(&a, &a, kind)?);
+                }
+                tag @ (b"Float32" | b"Int8" | b"UInt8" | b"Int16" | b"UInt16" | b"UInt32" | b"Int64" | b"UInt64"
+                | b"Binary" | b"Clock")
+                    if fmi3 =>
+                {
+                    return Err(format!(
+                        "variable of type {} (the tests know Float64, Int32, Boolean, String and Enumeration)",
+                        String::from_utf8_lossy(tag)
+                    ));
                 }
                 _ => {}
             }
         }
         let by_name = variables.iter().enumerate().map(|(i, v)| (v.name.clone(), i)).collect();
         Ok(ModelDescription {
-            guid: guid.ok_or("no guid attribute")?,
+            fmi_version: fmi_version.ok_or("no fmiVersion attribute")?,
+            guid: guid.ok_or("no guid / instantiationToken attribute")?,
             model_identifier: model_identifier.ok_or("no CoSimulation element")?,
             variables,
             by_name,

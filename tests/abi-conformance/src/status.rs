@@ -1,4 +1,6 @@
-//! `fmi2Status` with readable assertion output.
+//! `fmi2Status` / `fmi3Status` with readable assertion output. The two enumerations agree
+//! on every value both have (OK 0 .. Fatal 4; Pending 5 is FMI 2.0 only), so one type
+//! serves both ABIs.
 
 use fmi_sys::fmi2 as h;
 use std::fmt;
@@ -14,7 +16,7 @@ impl Status {
     pub const FATAL: Status = Status(h::fmi2Status_fmi2Fatal);
     pub const PENDING: Status = Status(h::fmi2Status_fmi2Pending);
 
-    /// fmi2OK .. fmi2Fatal: the statuses a synchronous FMU may return.
+    /// OK .. Fatal: the statuses a synchronous FMU may return.
     pub fn is_defined(self) -> bool {
         self.0 <= h::fmi2Status_fmi2Fatal
     }
@@ -23,12 +25,12 @@ impl Status {
 impl fmt::Debug for Status {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let name = match self.0 {
-            h::fmi2Status_fmi2OK => "fmi2OK",
-            h::fmi2Status_fmi2Warning => "fmi2Warning",
-            h::fmi2Status_fmi2Discard => "fmi2Discard",
-            h::fmi2Status_fmi2Error => "fmi2Error",
-            h::fmi2Status_fmi2Fatal => "fmi2Fatal",
-            h::fmi2Status_fmi2Pending => "fmi2Pending",
+            h::fmi2Status_fmi2OK => "OK",
+            h::fmi2Status_fmi2Warning => "Warning",
+            h::fmi2Status_fmi2Discard => "Discard",
+            h::fmi2Status_fmi2Error => "Error",
+            h::fmi2Status_fmi2Fatal => "Fatal",
+            h::fmi2Status_fmi2Pending => "Pending (FMI 2.0)",
             _ => "undefined status",
         };
         write!(f, "{name}({})", self.0)
@@ -40,3 +42,13 @@ impl From<h::fmi2Status> for Status {
         Status(s)
     }
 }
+
+// The FMI 3.0 statuses are those of FMI 2.0 without Pending: one `Status` for both.
+const _: () = {
+    use fmi_sys::fmi3 as h3;
+    assert!(h3::fmi3Status_fmi3OK == h::fmi2Status_fmi2OK);
+    assert!(h3::fmi3Status_fmi3Warning == h::fmi2Status_fmi2Warning);
+    assert!(h3::fmi3Status_fmi3Discard == h::fmi2Status_fmi2Discard);
+    assert!(h3::fmi3Status_fmi3Error == h::fmi2Status_fmi2Error);
+    assert!(h3::fmi3Status_fmi3Fatal == h::fmi2Status_fmi2Fatal);
+};
