@@ -4,7 +4,7 @@
 
 use crate::locate::{self, CONTROLLER, PLANT};
 use crate::logger::{callback_functions, Callbacks, LogRecord, LogSink};
-use crate::master::{AnyFmu, AnyInstance, FmuState, State, Version};
+use crate::master::{AnyFmu, AnyInstance, FmuState, Instantiation, State, Version};
 use crate::md::ModelDescription;
 use crate::status::Status;
 use fmi_sys::fmi2 as h;
@@ -250,6 +250,7 @@ impl Fmu {
 impl AnyFmu for Fmu {
     type Instance = Instance;
     const VERSION: Version = Version::Fmi2;
+    const TOKEN_NAME: &'static str = "GUID";
 
     fn plant() -> &'static Fmu {
         plant()
@@ -267,9 +268,12 @@ impl AnyFmu for Fmu {
         &self.md
     }
 
-    fn instantiate_with_token(&'static self, name: &str, token: Option<&str>) -> Result<Instance, Vec<LogRecord>> {
-        let mut options = self.options(name);
-        options.guid = token.map(str::to_string);
+    fn instantiate_as(&'static self, how: &Instantiation) -> Result<Instance, Vec<LogRecord>> {
+        let mut options = self.options("");
+        options.name = how.name.map(str::to_string);
+        options.guid = how.token.map(str::to_string);
+        options.callbacks = how.callbacks;
+        options.logging_on = how.logging_on;
         self.instantiate_with(&options)
     }
 }
@@ -402,6 +406,17 @@ impl AnyInstance for Instance {
 
     fn fmu(&self) -> &'static Fmu {
         self.fmu
+    }
+
+    fn handle(&self) -> *mut std::ffi::c_void {
+        self.c
+    }
+
+    // The handle is only compared by the FMU (its magic number), never trusted.
+    #[allow(clippy::not_unsafe_ptr_arg_deref)]
+    fn enter_initialization_mode_of(&self, handle: *mut std::ffi::c_void) -> Status {
+        // SAFETY: the FMU checks the handle's magic number before it uses it.
+        Status(unsafe { self.api().fmi2EnterInitializationMode(handle) })
     }
 
     fn instance_name(&self) -> &str {

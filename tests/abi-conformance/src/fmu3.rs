@@ -8,12 +8,12 @@ use crate::locate::{CONTROLLER, PLANT};
 use crate::locate3::{self, PLATFORM};
 use crate::logger::{Callbacks, LogRecord, LogSink};
 use crate::logger3::{capture_log_message, instance_environment};
-use crate::master::{AnyFmu, AnyInstance, FmuState, Op, State, Version};
+use crate::master::{AnyFmu, AnyInstance, FmuState, Instantiation, Op, State, Version};
 use crate::md::ModelDescription;
 use crate::status::Status;
 use fmi_sys::fmi3 as h;
 use fmi_sys::fmi3::Fmi3Binding;
-use std::ffi::CString;
+use std::ffi::{c_void, CString};
 use std::path::PathBuf;
 use std::ptr;
 use std::sync::OnceLock;
@@ -242,6 +242,7 @@ pub fn controller3() -> &'static Fmu3 {
 impl AnyFmu for Fmu3 {
     type Instance = Instance3;
     const VERSION: Version = Version::Fmi3;
+    const TOKEN_NAME: &'static str = "instantiationToken";
 
     fn plant() -> &'static Fmu3 {
         plant3()
@@ -259,9 +260,12 @@ impl AnyFmu for Fmu3 {
         &self.md
     }
 
-    fn instantiate_with_token(&'static self, name: &str, token: Option<&str>) -> Result<Instance3, Vec<LogRecord>> {
-        let mut options = self.options(name);
-        options.token = token.map(str::to_string);
+    fn instantiate_as(&'static self, how: &Instantiation) -> Result<Instance3, Vec<LogRecord>> {
+        let mut options = self.options("");
+        options.name = how.name.map(str::to_string);
+        options.token = how.token.map(str::to_string);
+        options.callbacks = how.callbacks;
+        options.logging_on = how.logging_on;
         self.instantiate_with(&options)
     }
 }
@@ -378,6 +382,20 @@ impl AnyInstance for Instance3 {
 
     fn fmu(&self) -> &'static Fmu3 {
         self.fmu
+    }
+
+    fn handle(&self) -> *mut c_void {
+        self.c
+    }
+
+    // The handle is only compared by the FMU (its magic number), never trusted.
+    #[allow(clippy::not_unsafe_ptr_arg_deref)]
+    fn enter_initialization_mode_of(&self, handle: *mut c_void) -> Status {
+        // SAFETY: the FMU checks the handle's magic number before it uses it.
+        Status(unsafe {
+            self.api()
+                .fmi3EnterInitializationMode(handle, false, 0.0, 0.0, false, 0.0)
+        })
     }
 
     fn instance_name(&self) -> &str {

@@ -1,6 +1,7 @@
 //! The 34 functions of FMI 2.0 Co-Simulation as data: where the state table allows
 //! each, what a well-formed call returns where it is allowed, and such a call.
 
+use crate::checks::{Allowed, CallTable, Outcome};
 use crate::fmu::{Fmu, Instance, STEP};
 use crate::master::{AnyInstance, State};
 use crate::md::Kind;
@@ -44,26 +45,6 @@ pub enum Function {
     GetIntegerStatus,
     GetBooleanStatus,
     GetStringStatus,
-}
-
-/// One cell of the state table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Allowed {
-    Yes,
-    No,
-    /// The standard leaves it open (the Error column of the status and FMU-state
-    /// functions): refusing and accepting are both conforming.
-    Either,
-}
-
-/// What a well-formed call returns in a state that allows it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Outcome {
-    Ok,
-    /// The status kind is not available from a synchronous slave (FMI 2.0 4.2.3).
-    Discard,
-    /// The capability is off: fmi2Error with a log line containing this text.
-    Unsupported(&'static str),
 }
 
 use Allowed::{Either as E, No as N, Yes as Y};
@@ -386,5 +367,37 @@ impl Function {
             self.name()
         );
         Some(Status(s))
+    }
+}
+
+impl CallTable for Function {
+    type Fmu = Fmu;
+
+    fn name(self) -> &'static str {
+        Function::name(self)
+    }
+
+    fn returns_nothing(self) -> bool {
+        self == F::FreeInstance
+    }
+
+    fn allowed_in(self, state: State) -> Allowed {
+        Function::allowed_in(self, state)
+    }
+
+    fn outcome_when_allowed(self) -> Outcome {
+        Function::outcome_when_allowed(self)
+    }
+
+    fn state_after_success(self, before: State) -> State {
+        Function::state_after_success(self, before)
+    }
+
+    fn call_well_formed(self, inst: &mut Instance) -> Option<Status> {
+        Function::call_well_formed(self, inst)
+    }
+
+    fn call_with_null_instance(self, fmu: &'static Fmu) -> Option<Status> {
+        Function::call_with_null_instance(self, fmu)
     }
 }

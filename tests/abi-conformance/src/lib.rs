@@ -8,6 +8,7 @@
 //! serialization, FMU states and reset). `examples/fmu_cycles.rs` is the workload of
 //! `tests/valgrind.sh`.
 
+pub mod checks;
 pub mod fmu;
 pub mod fmu3;
 pub mod functions;
@@ -17,14 +18,16 @@ pub mod logger;
 pub mod logger3;
 pub mod master;
 pub mod md;
+pub mod misuse_cases;
 pub mod status;
 
+pub use checks::{Allowed, CallTable, Outcome};
 pub use fmi_sys;
 pub use fmu::{both, controller, file_uri, plant, Fmu, Instance, InstantiateOptions, STEP};
 pub use fmu3::{controller3, plant3, Fmu3, Instance3, Options3, StepOutcome};
-pub use functions::{Allowed, Function, Outcome};
+pub use functions::Function;
 pub use logger::{stray_records, Callbacks, LogRecord, LogSink, DECLARED_CATEGORIES};
-pub use master::{AnyFmu, AnyInstance, FmuState, Op, State, Version};
+pub use master::{AnyFmu, AnyInstance, FmuState, Instantiation, Op, State, Version};
 pub use md::{Kind, ModelDescription, Variable};
 pub use status::Status;
 

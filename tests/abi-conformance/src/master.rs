@@ -6,7 +6,7 @@
 //! each behaviour is checked once for both ABIs.
 
 use crate::locate::{CONTROLLER, PLANT};
-use crate::logger::{stray_records, LogRecord, LogSink, DECLARED_CATEGORIES};
+use crate::logger::{stray_records, Callbacks, LogRecord, LogSink, DECLARED_CATEGORIES};
 use crate::md::{Kind, ModelDescription};
 use crate::status::Status;
 use crate::STEP;
@@ -123,10 +123,24 @@ impl State {
     }
 }
 
+/// What an instantiation passes, in the terms both versions share; the rest is the
+/// defaults of [`Fmu::options`](crate::Fmu::options) / [`Fmu3::options`](crate::Fmu3::options).
+#[derive(Debug, Clone, Copy)]
+pub struct Instantiation<'a> {
+    /// `None`: NULL.
+    pub name: Option<&'a str>,
+    /// The GUID / instantiation token; `None`: NULL.
+    pub token: Option<&'a str>,
+    pub callbacks: Callbacks,
+    pub logging_on: bool,
+}
+
 /// A packaged FMU of either version, loaded once per process.
 pub trait AnyFmu: Sync + Sized + 'static {
     type Instance: AnyInstance<Fmu = Self>;
     const VERSION: Version;
+    /// What the version calls the token the master passes: "GUID" or "instantiationToken".
+    const TOKEN_NAME: &'static str;
 
     fn plant() -> &'static Self;
     fn controller() -> &'static Self;
@@ -156,17 +170,25 @@ pub trait AnyFmu: Sync + Sized + 'static {
         }
     }
 
-    /// Instantiates with the capturing logger, loggingOn, the packaged token and
-    /// resources; panics (with the FMU's log) if the FMU refuses.
+    /// The default instantiation: capturing logger, loggingOn, the packaged token.
+    fn instantiation<'a>(&'static self, name: &'a str) -> Instantiation<'a> {
+        Instantiation {
+            name: Some(name),
+            token: Some(self.token()),
+            callbacks: Callbacks::Capture,
+            logging_on: true,
+        }
+    }
+
+    /// Instantiates with [`AnyFmu::instantiation`] and the packaged resources; panics
+    /// (with the FMU's log) if the FMU refuses.
     fn instantiate(&'static self, name: &str) -> Self::Instance {
-        self.instantiate_with_token(name, Some(self.token()))
+        self.instantiate_as(&self.instantiation(name))
             .unwrap_or_else(|log| panic!("{}: instantiation refused: {log:#?}", self.model_identifier()))
     }
 
-    /// Instantiates as [`AnyFmu::instantiate`] but with `token` (`None`: NULL) as the
-    /// GUID / instantiation token; the log of a refused instantiation as the error.
-    fn instantiate_with_token(&'static self, name: &str, token: Option<&str>)
-        -> Result<Self::Instance, Vec<LogRecord>>;
+    /// Instantiates as `how` says; the log of a refused instantiation as the error.
+    fn instantiate_as(&'static self, how: &Instantiation) -> Result<Self::Instance, Vec<LogRecord>>;
 }
 
 /// A master-side instance of either version: the handle, the log sink its logger writes
@@ -175,6 +197,12 @@ pub trait AnyInstance: Send + Sized + 'static {
     type Fmu: AnyFmu<Instance = Self>;
 
     fn fmu(&self) -> &'static Self::Fmu;
+    /// The `fmi2Component` / `fmi3Instance`.
+    fn handle(&self) -> *mut c_void;
+    /// This instance's EnterInitializationMode called with `handle` instead of its own
+    /// (FMI 3.0 with the experiment from 0): the misuse of a foreign handle. The FMUs
+    /// check a handle's magic number before they use it, which the tests rely on.
+    fn enter_initialization_mode_of(&self, handle: *mut c_void) -> Status;
     fn instance_name(&self) -> &str;
     fn log(&self) -> &LogSink;
     /// The master's current communication point.
