@@ -229,3 +229,24 @@ def test_run_with_fmi3_matches_fmi2(tmp_path):
     assert out[3] == out[2]
     assert len(out[3][0]) > 10 and math.isfinite(float(out[3][0][0].split()[1]))
 
+
+
+def test_sweep_with_fmi3_gives_the_fmi2_metrics(tmp_path):
+    import pandas as pd
+
+    runner()  # built once here rather than inside a dask worker
+    tables = {}
+    for version in (2, 3):
+        env = dict(os.environ, PYTHONPATH=str(REPO / "study"))
+        proc = subprocess.run([sys.executable, "-m", "cfabc_study.sweep", "--fmi", str(version), "--dist",
+                               str(pair_dirs()[2]), "--load-ratios", "0.4", "--road-classes", "E", "--speeds", "20",
+                               "--modes", "passive,cfabc", "--duration", "1", "--workers", "1", "--no-progress",
+                               "--runner", str(runner()), "--out", str(tmp_path / str(version))],
+                              capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        tables[version] = pd.read_parquet(tmp_path / str(version) / "sweep.parquet")
+    timing = {"wall_time", "real_time_factor", "task_seconds", "worker_pid"}
+    columns = [c for c in tables[2].columns if c not in timing]
+    assert "rms_az" in columns and len(tables[3]) == 2
+    assert (tables[3]["error"] == "").all()
+    pd.testing.assert_frame_equal(tables[3][columns], tables[2][columns], check_exact=True)
