@@ -3,7 +3,7 @@
 //! the master-side handle of an `fmi3Instance` with the log sink its `logMessage`
 //! callback writes to. Both implement the version-neutral traits of [`crate::master`].
 
-use crate::fmu::{open_library, read_description};
+use crate::fmu::{open_library, read_description, Fmu};
 use crate::locate::{CONTROLLER, PLANT};
 use crate::locate3::{self, PLATFORM};
 use crate::logger::{Callbacks, LogRecord, LogSink};
@@ -11,10 +11,11 @@ use crate::logger3::{capture_log_message, instance_environment};
 use crate::master::{AnyFmu, AnyInstance, FmuState, Instantiation, Op, State, Version};
 use crate::md::ModelDescription;
 use crate::status::Status;
+use fmi_sys::fmi2::Fmi2Binding;
 use fmi_sys::fmi3 as h;
 use fmi_sys::fmi3::Fmi3Binding;
 use std::ffi::{c_void, CString};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::ptr;
 use std::sync::OnceLock;
 
@@ -109,10 +110,7 @@ impl Fmu3 {
     fn load(model_identifier: &'static str) -> Result<Fmu3, String> {
         let (dir, source) = locate3::unpacked_fmu3(model_identifier)?;
         let md = read_description(&dir, &source, model_identifier, "3.0")?;
-        let library = dir
-            .join("binaries")
-            .join(PLATFORM.0)
-            .join(format!("{model_identifier}.{}", PLATFORM.1));
+        let library = library_in(&dir, model_identifier);
         let opened = open_library(&library)?;
         let missing: Vec<&str> = FUNCTIONS
             .iter()
@@ -216,6 +214,47 @@ impl Fmu3 {
             snapshot: None,
         })
     }
+}
+
+impl Fmu3 {
+    /// The FMI 2.0 entry points of this FMU's library, the very image the FMI 3.0 ones
+    /// are in (one binary exports both APIs), as an FMI 2.0 [`Fmu`] with the FMI 2.0
+    /// description of the packaged FMI 2.0 archive: for handing one version's instance
+    /// to the other version's functions.
+    pub fn fmi2_view(&'static self) -> &'static Fmu {
+        static PLANT_VIEW: OnceLock<Fmu> = OnceLock::new();
+        static CONTROLLER_VIEW: OnceLock<Fmu> = OnceLock::new();
+        let (cell, fmi2) = if self.model_identifier == PLANT {
+            (&PLANT_VIEW, crate::fmu::plant())
+        } else {
+            (&CONTROLLER_VIEW, crate::fmu::controller())
+        };
+        cell.get_or_init(|| {
+            let library = self.library();
+            // SAFETY: dlopen of a path already loaded returns the same image; its fmi2
+            // symbols are typed with the fmi-sys FMI 2.0 bindings, which it implements.
+            let api = open_library(&library)
+                .and_then(|l| unsafe { Fmi2Binding::from_library(l) }.map_err(|e| e.to_string()))
+                .unwrap_or_else(|e| panic!("bind the FMI 2.0 functions of {}: {e}", library.display()));
+            Fmu {
+                model_identifier: self.model_identifier,
+                dir: self.dir.clone(),
+                md: fmi2.md.clone(),
+                api,
+            }
+        })
+    }
+
+    /// The shared library of this archive for the platform this crate runs on.
+    pub fn library(&self) -> PathBuf {
+        library_in(&self.dir, self.model_identifier)
+    }
+}
+
+fn library_in(dir: &Path, model_identifier: &str) -> PathBuf {
+    dir.join("binaries")
+        .join(PLATFORM.0)
+        .join(format!("{model_identifier}.{}", PLATFORM.1))
 }
 
 static PLANT_FMU: OnceLock<Fmu3> = OnceLock::new();
