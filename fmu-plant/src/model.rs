@@ -4,7 +4,7 @@
 use fmi_runtime::model_description::{DefaultExperiment, Terminal};
 use fmi_runtime::{integer, real, FmuModel, Variables};
 use serde::{Deserialize, Serialize};
-use vehicle_model::{names, Plant, PlantError, PlantOutputs, PlantParams, RoadPoint, RoadSource};
+use vehicle_model::{names, Plant, PlantError, PlantOutputs, PlantParams, ProfileSide, RoadPoint, RoadSource};
 
 /// The FMU's model object: the parameters the master sets, the running plant, the
 /// inputs held over the next step and the outputs of the last one.
@@ -447,6 +447,30 @@ impl FmuModel for PlantFmu {
             None,
             "Fixed sampling grid of the road generator (independent of the communication step)"
         );
+        parameter!(
+            names::ROAD_PROFILE_START,
+            1320,
+            road.profile.start,
+            "m",
+            None,
+            "Distance the front axle travels before its wheels reach the bump or pothole (road.source = 2)"
+        );
+        parameter!(
+            names::ROAD_PROFILE_LENGTH,
+            1321,
+            road.profile.length,
+            "m",
+            None,
+            "Length L of the half-sine bump or pothole along the road (road.source = 2)"
+        );
+        parameter!(
+            names::ROAD_PROFILE_HEIGHT,
+            1322,
+            road.profile.height,
+            "m",
+            "mm",
+            "Height H of the half-sine event, negative for a pothole: z = H sin(pi (s - start) / L) (road.source = 2)"
+        );
         parameter!(names::SOLVER_STEP, 1400, solver.step, "s", None,
             "Fixed RK4 step; each communication step ends with a shorter substep if needed, so it ends exactly at t + h");
 
@@ -501,15 +525,32 @@ impl FmuModel for PlantFmu {
         v.add(
             integer(names::ROAD_SOURCE, 1310, |m: &Self| m.params.road.source.to_fmi())
                 .parameter(|m: &mut Self, x| {
-                    m.params.road.source = if x == 1 { RoadSource::External } else { RoadSource::Generator }
+                    // The range check refuses anything else before the setter runs.
+                    m.params.road.source = match x {
+                        1 => RoadSource::External,
+                        2 => RoadSource::Profile,
+                        _ => RoadSource::Generator,
+                    }
                 })
-                .range(0.0, 1.0)
-                .describe("Road source: 0 = built-in ISO 8608 generator, 1 = external inputs roadInput[i].z and roadInput[i].vz"),
+                .range(0.0, 2.0)
+                .describe("Road source: 0 = built-in ISO 8608 generator, 1 = external inputs roadInput[i].z and roadInput[i].vz, 2 = built-in half-sine bump or pothole (road.profile.*) on a level road"),
         );
         v.add(
             integer(names::ROAD_SEED, 1311, |m: &Self| m.params.road.seed as i32)
                 .parameter(|m: &mut Self, x| m.params.road.seed = x as u32 as u64)
                 .describe("Seed of the road generator: the same seed gives the same road bit for bit"),
+        );
+        v.add(
+            integer(names::ROAD_PROFILE_SIDE, 1323, |m: &Self| m.params.road.profile.side.to_fmi())
+                .parameter(|m: &mut Self, x| {
+                    m.params.road.profile.side = match x {
+                        1 => ProfileSide::Right,
+                        2 => ProfileSide::Left,
+                        _ => ProfileSide::Both,
+                    }
+                })
+                .range(0.0, 2.0)
+                .describe("Wheel tracks the bump or pothole lies under (road.source = 2): 0 = both, 1 = right (stations 1, 3), 2 = left (stations 2, 4)"),
         );
     }
 

@@ -10,9 +10,11 @@ pub mod names;
 mod params;
 mod plant;
 mod portable;
+mod profile;
 mod road;
 
 pub use error::PlantError;
 pub use params::{LoadParams, PlantParams, RoadParams, RoadSource, SolverParams, StationParams, VehicleParams};
 pub use plant::{Plant, PlantOutputs, MAX_SUBSTEPS};
+pub use profile::{ProfileParams, ProfileSide};
 pub use road::{RoadCheckpoint, RoadGenerator, RoadPoint};

@@ -19,6 +19,10 @@ pub const ROAD_NC: &str = "road.nc";
 pub const ROAD_CORRELATION: &str = "road.correlation";
 pub const ROAD_NOISE_INTENSITY: &str = "road.noiseIntensity";
 pub const ROAD_SAMPLE_STEP: &str = "road.sampleStep";
+pub const ROAD_PROFILE_START: &str = "road.profile.start";
+pub const ROAD_PROFILE_LENGTH: &str = "road.profile.length";
+pub const ROAD_PROFILE_HEIGHT: &str = "road.profile.height";
+pub const ROAD_PROFILE_SIDE: &str = "road.profile.side";
 pub const SOLVER_STEP: &str = "solver.step";
 pub const START_TIME: &str = "startTime";
 

@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::PlantError;
 use crate::names;
+use crate::profile::ProfileParams;
 
 /// One wheel station: suspension (eqs. 3-5), unsprung mass and tyre.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -137,6 +138,8 @@ pub enum RoadSource {
     Generator,
     /// `roadInput[i].z/vz` inputs (FMI `road.source` = 1).
     External,
+    /// Built-in deterministic event, a half-sine bump or pothole (FMI `road.source` = 2).
+    Profile,
 }
 
 impl RoadSource {
@@ -145,6 +148,7 @@ impl RoadSource {
         match self {
             RoadSource::Generator => 0,
             RoadSource::External => 1,
+            RoadSource::Profile => 2,
         }
     }
 }
@@ -156,10 +160,11 @@ impl TryFrom<i32> for RoadSource {
         match v {
             0 => Ok(RoadSource::Generator),
             1 => Ok(RoadSource::External),
+            2 => Ok(RoadSource::Profile),
             _ => Err(PlantError::param(
                 names::ROAD_SOURCE,
                 f64::from(v),
-                "must be 0 (generator) or 1 (external)",
+                "must be 0 (generator), 1 (external) or 2 (profile)",
             )),
         }
     }
@@ -184,6 +189,8 @@ pub struct RoadParams {
     pub noise_intensity: f64,
     /// Road grid step, s.
     pub sample_step: f64,
+    /// The event of the Profile source (unused by the others).
+    pub profile: ProfileParams,
 }
 
 impl Default for RoadParams {
@@ -198,6 +205,7 @@ impl Default for RoadParams {
             correlation: 0.6,
             noise_intensity: 0.5,
             sample_step: 1e-3,
+            profile: ProfileParams::default(),
         }
     }
 }
@@ -350,7 +358,7 @@ impl RoadParams {
         }
         non_negative(|| names::ROAD_NOISE_INTENSITY.into(), self.noise_intensity)?;
         positive(|| names::ROAD_SAMPLE_STEP.into(), self.sample_step)?;
-        Ok(())
+        self.profile.validate()
     }
 }
 
@@ -450,7 +458,9 @@ mod tests {
     fn road_source_fmi_mapping() {
         assert_eq!(RoadSource::try_from(0), Ok(RoadSource::Generator));
         assert_eq!(RoadSource::try_from(1), Ok(RoadSource::External));
-        assert!(RoadSource::try_from(2).is_err());
+        assert_eq!(RoadSource::try_from(2), Ok(RoadSource::Profile));
+        assert!(RoadSource::try_from(3).is_err());
         assert_eq!(RoadSource::External.to_fmi(), 1);
+        assert_eq!(RoadSource::Profile.to_fmi(), 2);
     }
 }

@@ -17,7 +17,8 @@ use rand_chacha::ChaCha20Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::PlantError;
-use crate::params::RoadParams;
+use crate::params::{RoadParams, RoadSource};
+use crate::profile::Profile;
 use crate::{names, portable};
 
 /// Road height and rate under one station.
@@ -56,6 +57,10 @@ struct Coeffs {
     shared_rear: bool,
     /// No road at all (v = 0, Gq = 0 or S_w = 0): no random draws either.
     flat: bool,
+    /// The deterministic event of `road.source` = 2 in place of the random tracks. Not
+    /// serialized: [`RoadGenerator::restored`] rebuilds the coefficients from the parameters.
+    #[serde(skip)]
+    profile: Option<Profile>,
 }
 
 /// Both tracks on one grid interval `[index, index + 1]`, with the random
@@ -224,7 +229,11 @@ impl RoadGenerator {
         let hold = if a > 0.0 { -em1 / a } else { ds };
         let rho = road.correlation;
         let delay = [wheelbase[0] / v / ds, wheelbase[1] / v / ds];
-        let flat = v == 0.0 || road.gq == 0.0 || road.noise_intensity == 0.0;
+        let profile = (road.source == RoadSource::Profile).then(|| Profile::new(&road.profile, v, ds));
+        let flat = match &profile {
+            Some(p) => p.is_flat(),
+            None => v == 0.0 || road.gq == 0.0 || road.noise_intensity == 0.0,
+        };
         let c = Coeffs {
             t0,
             ds,
@@ -236,6 +245,7 @@ impl RoadGenerator {
             delay,
             shared_rear: delay[0] == delay[1],
             flat,
+            profile,
         };
         let front = Track::new(road.seed, &c);
         let rear = [front.clone(), front.clone()];
@@ -263,7 +273,8 @@ impl RoadGenerator {
             *e = portable::floor(*e + SNAP).max(0.0);
         }
         for (track, expected) in [&self.front, &self.rear[0], &self.rear[1]].into_iter().zip(expected) {
-            if (track.index as f64 - expected).abs() > 2.0 && !c.flat {
+            // The profile's tracks never advance: its grid values need no stream.
+            if (track.index as f64 - expected).abs() > 2.0 && !c.flat && c.profile.is_none() {
                 return Err(corrupt(
                     "road grid index",
                     track.index as f64,
@@ -324,6 +335,9 @@ impl RoadGenerator {
             return seg;
         }
         let x = self.grid_coord(t);
+        if let Some(p) = &self.c.profile {
+            return self.profile_segment(p, x);
+        }
         let jf = portable::floor(x + SNAP);
         if jf >= 0.0 {
             // `as` saturates; 2^64 grid steps are never reached anyway.
@@ -347,6 +361,32 @@ impl RoadGenerator {
                 seg.base[station] = rear.index as f64 + delay;
                 seg.lo[station] = rear.lo[side];
                 seg.hi[station] = rear.hi[side];
+            }
+        }
+        seg
+    }
+
+    /// [`RoadGenerator::segment`] of the profile source at grid coordinate `x`: the same
+    /// grid intervals and rear delays as the random tracks, with grid values that are a
+    /// function of the grid index instead of a random stream.
+    fn profile_segment(&self, p: &Profile, x: f64) -> Segment {
+        let mut seg = Segment::default();
+        let jf = portable::floor(x + SNAP);
+        if jf >= 0.0 {
+            for side in [RIGHT, LEFT] {
+                seg.base[side] = jf;
+                seg.lo[side] = p.grid_value(side, jf);
+                seg.hi[side] = p.grid_value(side, jf + 1.0);
+            }
+        }
+        for side in [RIGHT, LEFT] {
+            let station = 2 + side;
+            let delay = self.c.delay[side];
+            let jr = portable::floor(x - delay + SNAP);
+            if jr >= 0.0 {
+                seg.base[station] = jr + delay;
+                seg.lo[station] = p.grid_value(side, jr);
+                seg.hi[station] = p.grid_value(side, jr + 1.0);
             }
         }
         seg
