@@ -9,6 +9,7 @@
 //! `tests/valgrind.sh`.
 
 pub mod checks;
+pub mod coupled;
 pub mod fmu;
 pub mod fmu3;
 pub mod functions;
