@@ -214,9 +214,16 @@ class RunSettings:
     timeout: float | None = 600.0
 
     def command(self, scenario: Scenario, json_out: Path) -> list[str]:
+        return self.runner_command(scenario.start_values(), json_out)
+
+    def runner_command(self, start_values: Sequence[tuple[str, str]], json_out: Path, csv_out: Path | None = None,
+                       outputs: Sequence[str] = ()) -> list[str]:
+        """cosim-run with the --set values, then ``start_values``; a CSV of ``outputs`` if ``csv_out``."""
         cmd = [self.runner, "--plant", self.plant, "--controller", self.controller,
                "--stop-time", repr(self.duration), "--step", repr(self.step), "--json", str(json_out)]
-        for name, value in [*self.fixed, *scenario.start_values()]:
+        if csv_out is not None:
+            cmd += ["--csv", str(csv_out)] + (["--outputs", ",".join(outputs)] if outputs else [])
+        for name, value in [*self.fixed, *start_values]:
             cmd += ["--start-values", f"{name}={value}"]
         return cmd
 
@@ -235,27 +242,53 @@ def _empty_metrics() -> dict[str, float]:
     return {**{k: math.nan for k in METRICS}, "wall_time": math.nan, "real_time_factor": math.nan}
 
 
+@dataclass
+class NativeRun:
+    """What one cosim-run gave: its metrics JSON, what ``read_csv`` made of its CSV, or why it failed."""
+
+    doc: dict | None = None
+    extra: Any = None
+    error: str = ""
+
+
+def run_native(settings: RunSettings, start_values: Sequence[tuple[str, str]], prefix: str,
+               outputs: Sequence[str] = (), read_csv=None) -> NativeRun:
+    """One cosim-run in a temporary directory of its own; never raises (a failure is ``error``).
+
+    With ``read_csv``, the runner also writes the time series of ``outputs`` (all outputs if
+    empty) and ``read_csv(path)`` turns it into ``extra`` before the directory goes away.
+    """
+    result = NativeRun()
+    try:
+        with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+            out = Path(tmp) / "metrics.json"
+            csv_out = Path(tmp) / "run.csv" if read_csv is not None else None
+            proc = subprocess.run(settings.runner_command(start_values, out, csv_out, outputs), cwd=tmp,
+                                  capture_output=True, text=True, timeout=settings.timeout)
+            if proc.returncode != 0:
+                lines = (proc.stderr or proc.stdout).strip().splitlines()
+                result.error = lines[-1] if lines else f"cosim-run exited with {proc.returncode}"
+            else:
+                result.doc = json.loads(out.read_text())
+                if csv_out is not None:
+                    result.extra = read_csv(csv_out)
+    except subprocess.TimeoutExpired:
+        result.error = f"cosim-run timed out after {settings.timeout:g} s"
+    except (OSError, ValueError, KeyError) as exc:  # ValueError, KeyError: a malformed metrics or CSV file
+        result.error = f"{type(exc).__name__}: {exc}"
+    return result
+
+
 def run_scenario(scenario: Scenario, settings: RunSettings) -> dict[str, Any]:
     """Run one scenario with the native runner; never raises (a failure is a row)."""
     row: dict[str, Any] = {**scenario.row(), **_empty_metrics(), "error": "", "worker_pid": os.getpid()}
     t0 = time.perf_counter()
-    try:
-        with tempfile.TemporaryDirectory(prefix=f"cfabc-sweep-{scenario.index}-") as tmp:
-            out = Path(tmp) / "metrics.json"
-            proc = subprocess.run(settings.command(scenario, out), cwd=tmp, capture_output=True, text=True,
-                                  timeout=settings.timeout)
-            if proc.returncode != 0:
-                lines = (proc.stderr or proc.stdout).strip().splitlines()
-                row["error"] = lines[-1] if lines else f"cosim-run exited with {proc.returncode}"
-            else:
-                doc = json.loads(out.read_text())
-                row.update({k: _dig(doc, path) for k, path in METRICS.items()})
-                row["wall_time"] = _dig(doc, ("wall_time",))
-                row["real_time_factor"] = _dig(doc, ("real_time_factor",))
-    except subprocess.TimeoutExpired:
-        row["error"] = f"cosim-run timed out after {settings.timeout:g} s"
-    except (OSError, ValueError) as exc:  # ValueError: a malformed metrics file
-        row["error"] = f"{type(exc).__name__}: {exc}"
+    res = run_native(settings, scenario.start_values(), f"cfabc-sweep-{scenario.index}-")
+    row["error"] = res.error
+    if res.doc is not None:
+        row.update({k: _dig(res.doc, path) for k, path in METRICS.items()})
+        row["wall_time"] = _dig(res.doc, ("wall_time",))
+        row["real_time_factor"] = _dig(res.doc, ("real_time_factor",))
     row["task_seconds"] = time.perf_counter() - t0
     return row
 
@@ -269,8 +302,9 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def fmu_variable_names(path: Path) -> set[str]:
-    """The variable names of an FMU, FMI 2.0 or 3.0 (raises SweepError if it is not one)."""
+def fmu_start_values(path: Path) -> dict[str, str | None]:
+    """Every variable of an FMU, FMI 2.0 or 3.0, with its start value as written (None if it
+    has none); raises SweepError if the file is not an FMU."""
     if not path.is_file():
         raise SweepError(f"FMU not found: {path} (build the FMUs with `cargo run --release -p packaging`)")
     try:
@@ -279,7 +313,19 @@ def fmu_variable_names(path: Path) -> set[str]:
     except (zipfile.BadZipFile, KeyError, ET.ParseError, OSError) as exc:
         raise SweepError(f"cannot read {path}: {exc}") from None
     variables = root.find("ModelVariables")
-    return {v.get("name", "") for v in (variables if variables is not None else [])}
+    out: dict[str, str | None] = {}
+    for v in variables if variables is not None else []:
+        # FMI 3.0 writes start on the variable, FMI 2.0 on its type element (<Real start=...>)
+        start = v.get("start")
+        if start is None:
+            start = next((c.get("start") for c in v if c.get("start") is not None), None)
+        out[v.get("name", "")] = start
+    return out
+
+
+def fmu_variable_names(path: Path) -> set[str]:
+    """The variable names of an FMU, FMI 2.0 or 3.0 (raises SweepError if it is not one)."""
+    return set(fmu_start_values(path))
 
 
 def check_names(names: Sequence[str], plant: set[str], controller: set[str], what: str) -> None:
@@ -351,25 +397,39 @@ def describe_client(client: Any) -> str:
     return f"{n} worker{'s' if n != 1 else ''} at {client.scheduler.address}"
 
 
-def run_on(client: Any, scenarios: Sequence[Scenario], settings: RunSettings, show_progress: bool = True
+def map_on(client: Any, task, items: Sequence[Any], failed_row, show_progress: bool = True, **kwargs
            ) -> list[dict[str, Any]]:
-    """Run every scenario as one task on ``client``; rows in scenario order."""
+    """``task(item, **kwargs)`` for every item as one task on ``client``, with dask's progress
+    bar; one row per item, in item order. A task whose worker died (e.g. killed for memory)
+    becomes ``failed_row(item, reason)``."""
     from dask.distributed import progress, wait
 
-    # pure=False: two sweeps of the same scenario are separate runs, not a cache hit
-    futures = client.map(run_scenario, list(scenarios), settings=settings, pure=False)
+    items = list(items)
+    if not items:  # dask's progress bar waits forever on nothing
+        return []
+    # pure=False: two runs of the same item are separate runs, not a cache hit
+    futures = client.map(task, items, pure=False, **kwargs)
     if show_progress:
         progress(futures)
         print(flush=True)  # the text bar ends without a newline
     wait(futures)
     rows = []
-    for scenario, fut in zip(scenarios, futures, strict=True):
+    for item, fut in zip(items, futures, strict=True):
         if fut.status == "finished":
             rows.append(fut.result())
-        else:  # the worker died (e.g. killed for memory): the scenario is a failed row
-            exc = fut.exception()
-            rows.append({**scenario.row(), **_empty_metrics(), "error": f"task {fut.status}: {exc!r}",
-                         "worker_pid": -1, "task_seconds": math.nan})
+        else:
+            rows.append(failed_row(item, f"task {fut.status}: {fut.exception()!r}"))
+    return rows
+
+
+def _failed_scenario(scenario: Scenario, reason: str) -> dict[str, Any]:
+    return {**scenario.row(), **_empty_metrics(), "error": reason, "worker_pid": -1, "task_seconds": math.nan}
+
+
+def run_on(client: Any, scenarios: Sequence[Scenario], settings: RunSettings, show_progress: bool = True
+           ) -> list[dict[str, Any]]:
+    """Run every scenario as one task on ``client``; rows in scenario order."""
+    rows = map_on(client, run_scenario, scenarios, _failed_scenario, show_progress, settings=settings)
     return sorted(rows, key=lambda r: r["scenario"])
 
 
