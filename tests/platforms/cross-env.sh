@@ -1,0 +1,48 @@
+# Sourced by tests/platforms/*.sh: what cross builds of crates that run bindgen (fmi-sys,
+# in the runner and the C-ABI tests) need beyond the linkers in .cargo/config.toml.
+#
+# libclang parses the FMI headers for the target. For x86_64-pc-windows-gnu it does not
+# add its own builtin headers to the search path (only the mingw sysroot), and mingw's
+# malloc.h needs mm_malloc.h from them: give it clang's resource include directory.
+
+clang_builtin_include() {
+    local libdir dir
+    libdir="$(llvm-config --libdir 2>/dev/null || true)"
+    for dir in ${libdir:+"$libdir"/clang/*/include} /usr/lib/llvm-*/lib/clang/*/include; do
+        if [ -f "$dir/mm_malloc.h" ]; then
+            echo "$dir"
+            return 0
+        fi
+    done
+    return 1
+}
+
+if [ -z "${BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu:-}" ]; then
+    if include="$(clang_builtin_include)"; then
+        export BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu="-isystem $include"
+    else
+        echo "cross-env: clang's builtin headers (mm_malloc.h) not found; apt-get install libclang-dev" >&2
+        return 2
+    fi
+fi
+
+# require_target TRIPLE LINKER INSTALL: one line and exit 2 unless the Rust standard
+# library for TRIPLE is installed and LINKER is on PATH.
+require_target() {
+    local triple="$1" linker="$2" install="$3" libdir
+    libdir="$(rustc --print target-libdir --target "$triple" 2>/dev/null || true)"
+    if ! compgen -G "$libdir/libstd-*.rlib" >/dev/null; then
+        echo "$(basename "$0"): the Rust standard library for $triple is not installed; add it with: rustup target add $triple" >&2
+        exit 2
+    fi
+    if ! command -v "$linker" >/dev/null; then
+        echo "$(basename "$0"): linker $linker not found; add it with: $install" >&2
+        exit 2
+    fi
+}
+
+# LAP = seconds since the last call, for the cost lines the scripts print.
+lap() {
+    LAP=$((SECONDS - ${_lap_start:-0}))
+    _lap_start=$SECONDS
+}
