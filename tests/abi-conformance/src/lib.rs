@@ -14,6 +14,7 @@ pub mod fmu;
 pub mod fmu3;
 pub mod functions;
 pub mod functions3;
+pub mod fuzzing;
 pub mod locate;
 pub mod locate3;
 pub mod logger;
