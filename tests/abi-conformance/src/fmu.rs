@@ -132,6 +132,7 @@ pub(crate) fn read_description(
 }
 
 /// dlopens `library` with every symbol resolved up front.
+#[cfg(unix)]
 pub(crate) fn open_library(library: &Path) -> Result<libloading::Library, String> {
     // SAFETY: loading runs the library's initialisers; ours are Rust cdylibs built by this
     // workspace, whose initialisers are the standard runtime's. RTLD_NOW resolves every
@@ -146,15 +147,24 @@ pub(crate) fn open_library(library: &Path) -> Result<libloading::Library, String
     Ok(libloading::Library::from(opened))
 }
 
+/// LoadLibraryExW of `library`, which resolves every import at load like RTLD_NOW.
+/// LOAD_WITH_ALTERED_SEARCH_PATH looks for its dependencies beside it first, as FMI 3.0
+/// asks of masters (ours need system DLLs only: tests/platforms/check_binaries.py).
+#[cfg(windows)]
+pub(crate) fn open_library(library: &Path) -> Result<libloading::Library, String> {
+    use libloading::os::windows::{Library, LOAD_WITH_ALTERED_SEARCH_PATH};
+    // SAFETY: as on Unix: the initialisers are the Rust standard runtime's.
+    let opened = unsafe { Library::load_with_flags(library, LOAD_WITH_ALTERED_SEARCH_PATH) }
+        .map_err(|e| format!("LoadLibraryExW {}: {e}", library.display()))?;
+    Ok(libloading::Library::from(opened))
+}
+
 impl Fmu {
     fn load(model_identifier: &'static str) -> Result<Fmu, String> {
         let archive = locate::packaged_fmu(model_identifier)?;
         let dir = locate::unpack(&archive, model_identifier)?;
         let md = read_description(&dir, &archive, model_identifier, "2.0")?;
-        let library = dir
-            .join("binaries")
-            .join("linux64")
-            .join(format!("{model_identifier}.so"));
+        let library = locate::library(&dir, &archive, model_identifier)?;
         // SAFETY: the symbols are looked up by their FMI names and typed with the fmi-sys
         // bindings generated from the FMI 2.0 headers, which the FMUs implement.
         let api = unsafe { Fmi2Binding::from_library(open_library(&library)?) }
@@ -279,13 +289,22 @@ impl AnyFmu for Fmu {
 }
 
 /// `file:` + `slashes` slashes + the percent-encoded absolute `path` (without its leading
-/// slash). 3 is the canonical form, 1 and 4 are what some masters send.
+/// slash). 3 is the canonical form, 1 and 4 are what some masters send. A Windows path
+/// `C:\a b` becomes `file:///C:/a%20b` (RFC 8089: '/' separators, the drive's colon as is).
 pub fn file_uri(path: &Path, slashes: usize) -> String {
     let text = path.to_string_lossy();
+    let text = if cfg!(windows) {
+        text.trim_start_matches(r"\\?\").replace('\\', "/")
+    } else {
+        text.into_owned()
+    };
+    let path = text.trim_start_matches('/');
+    let drive = path.len() >= 2 && path.as_bytes()[0].is_ascii_alphabetic() && path.as_bytes()[1] == b':';
     let mut encoded = String::new();
-    for b in text.trim_start_matches('/').bytes() {
+    for (i, b) in path.bytes().enumerate() {
         match b {
             b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' | b'~' | b'/' => encoded.push(b as char),
+            b':' if drive && i == 1 => encoded.push(':'),
             _ => encoded.push_str(&format!("%{b:02X}")),
         }
     }

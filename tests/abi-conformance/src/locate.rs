@@ -2,6 +2,14 @@
 //! `cargo run --release -p packaging` when missing or older than the sources, and
 //! unpacked into a content-addressed directory whose path has spaces and braces in it
 //! (so every test also exercises such paths).
+//!
+//! The library tested is the one for the platform this crate is compiled for:
+//! `binaries/linux64/*.so` on x86_64 Linux, `binaries/win64/*.dll` on Windows (run
+//! under Wine by `tests/platforms/windows.sh`), and on AArch64 Linux, which FMI 2.0 has
+//! no folder for, the `binaries/aarch64-linux/*.so` of the FMI 3.0 archive
+//! `dist/fmi3/<modelIdentifier>.fmu` (the same library exports both APIs), or while
+//! there is none the cross-built `target/aarch64-unknown-linux-gnu/fmu/lib<crate>.so`
+//! (`tests/platforms/aarch64.sh` runs that under QEMU).
 
 use sha2::{Digest, Sha256};
 use std::ffi::OsStr;
@@ -33,11 +41,19 @@ const SOURCE_DIRS: &[&str] = &[
 
 pub fn workspace_root() -> PathBuf {
     let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    manifest
+    let root = manifest
         .ancestors()
         .nth(2)
         .map(Path::to_path_buf)
-        .unwrap_or_else(|| manifest.to_path_buf())
+        .unwrap_or_else(|| manifest.to_path_buf());
+    // Cross-built on Linux and run under Wine, the path compiled in is a Unix one
+    // (`/work/...`, drive-relative to Windows); made absolute it gets its drive (`Z:\work\...`),
+    // which resource URIs and LoadLibrary need.
+    if cfg!(windows) {
+        std::path::absolute(&root).unwrap_or(root)
+    } else {
+        root
+    }
 }
 
 fn target_dir() -> PathBuf {
@@ -148,6 +164,63 @@ pub fn packaged_fmu(model_identifier: &str) -> Result<PathBuf, String> {
     } else {
         Err(format!("{} does not exist after packaging", path.display()))
     }
+}
+
+/// The platform folder and file extension of the FMI 2.0 binary this crate can load, if
+/// FMI 2.0 names one for the target it is compiled for.
+const FMI2_PLATFORM: Option<(&str, &str)> = if cfg!(all(windows, target_arch = "x86_64")) {
+    Some(("win64", "dll"))
+} else if cfg!(all(target_os = "linux", target_arch = "x86_64")) {
+    Some(("linux64", "so"))
+} else {
+    None
+};
+
+/// The cdylib of each FMU, as cargo names it (for the AArch64 fallback).
+const CRATE_LIBRARIES: [(&str, &str); 2] = [(PLANT, "libfmu_plant.so"), (CONTROLLER, "libfmu_controller.so")];
+
+/// The shared library of `model_identifier` for the platform this crate runs on: from
+/// the unpacked FMI 2.0 archive `dir` where FMI 2.0 has a folder for the platform,
+/// otherwise (AArch64 Linux) from the FMI 3.0 archive next to the FMI 2.0 one, or the
+/// cargo output while packaging writes no FMI 3.0 archive.
+pub fn library(dir: &Path, fmu: &Path, model_identifier: &str) -> Result<PathBuf, String> {
+    if let Some((folder, extension)) = FMI2_PLATFORM {
+        return Ok(dir
+            .join("binaries")
+            .join(folder)
+            .join(format!("{model_identifier}.{extension}")));
+    }
+    if !cfg!(all(target_os = "linux", target_arch = "aarch64")) {
+        return Err(format!(
+            "no FMI platform folder is known for {}-{}",
+            std::env::consts::ARCH,
+            std::env::consts::OS
+        ));
+    }
+    let fmi3 = fmu
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join("fmi3")
+        .join(format!("{model_identifier}.fmu"));
+    if fmi3.is_file() {
+        let unpacked = unpack(&fmi3, &format!("{model_identifier}.fmi3"))?;
+        return Ok(unpacked
+            .join("binaries")
+            .join("aarch64-linux")
+            .join(format!("{model_identifier}.so")));
+    }
+    let file = CRATE_LIBRARIES
+        .iter()
+        .find(|(id, _)| *id == model_identifier)
+        .map(|(_, file)| *file)
+        .ok_or_else(|| format!("no crate is known for {model_identifier}"))?;
+    let built = target_dir().join("aarch64-unknown-linux-gnu").join("fmu").join(file);
+    eprintln!(
+        "abi-conformance: {} does not exist (no FMI 3.0 packaging yet): testing the cargo output {}",
+        fmi3.display(),
+        built.display()
+    );
+    Ok(built)
 }
 
 /// Removes unpacked copies of earlier builds of `model_identifier` older than an hour (a

@@ -14,8 +14,15 @@ use fmi_sys::fmi2::{fmi2CallbackFunctions, fmi2CallbackLogger, fmi2ComponentEnvi
 use std::ffi::{c_char, c_void, CStr};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
-#[cfg(not(all(target_os = "linux", any(target_arch = "x86_64", target_arch = "aarch64"))))]
-compile_error!("the capturing logger relies on the x86_64 SysV / AArch64 Linux calling convention for varargs");
+// Windows x64 passes a variadic argument where it passes a named one too (the sixth
+// argument: on the stack after the four register homes), so the cast is ABI-correct there.
+#[cfg(not(any(
+    all(target_os = "linux", any(target_arch = "x86_64", target_arch = "aarch64")),
+    all(windows, target_arch = "x86_64")
+)))]
+compile_error!(
+    "the capturing logger relies on the x86_64 SysV, Windows x64 or AArch64 Linux calling convention for varargs"
+);
 
 /// One message the FMU sent to the logger.
 #[derive(Debug, Clone, PartialEq)]

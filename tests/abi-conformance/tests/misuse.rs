@@ -473,11 +473,20 @@ fn instantiate_for_model_exchange_returns_null_and_logs() {
 }
 
 fn resource_log_line_names(inst: &Instance, dir: &std::path::Path) -> bool {
-    let expected = dir.to_string_lossy().to_string();
+    // Windows accepts '/' and '\' alike: a URI decodes to `C:/…`, a plain path stays `C:\…`
+    // (and the log shows the path Debug-escaped, `C:\\…`). Compare with '/' throughout.
+    let normal = |text: &str| {
+        if cfg!(windows) {
+            text.replace("\\\\", "/").replace('\\', "/")
+        } else {
+            text.to_string()
+        }
+    };
+    let expected = normal(&dir.to_string_lossy());
     inst.log()
         .records()
         .iter()
-        .any(|r| r.message.contains("fmi2Instantiate") && r.message.contains(&expected))
+        .any(|r| r.message.contains("fmi2Instantiate") && normal(&r.message).contains(&expected))
 }
 
 #[test]
