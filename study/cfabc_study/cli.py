@@ -1,4 +1,5 @@
-"""Command line: ``python -m cfabc_study paper`` (the study), ``run`` (one run), ``strategies``."""
+"""Command line: ``python -m cfabc_study paper`` (the study), ``run`` (one run), ``strategies``,
+``sweep`` and ``suite`` (the scenario suite for any controller FMU)."""
 
 from __future__ import annotations
 
@@ -114,6 +115,12 @@ def build_parser() -> OneLineParser:
 
     sp = sub.add_parser("sweep", help="a grid or Monte Carlo sweep through the native runner, as tasks on dask.distributed")
     sweep.add_arguments(sp)
+
+    from . import suite
+
+    su = sub.add_parser("suite", help="every scenario of scenarios/ with passive, CBC, CFABC, CFABC+LESO and any "
+                        "controller FMU that speaks the interface; report.md, tables and figures")
+    suite.add_arguments(su)
     return p
 
 
@@ -222,6 +229,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "sweep":
             args.command_line = f"python -m cfabc_study {' '.join(shlex.quote(a) for a in (argv or sys.argv[1:]))}"
             return sweep.execute(args)
+        if args.command == "suite":
+            from . import suite
+
+            args.command_line = f"python -m cfabc_study {' '.join(shlex.quote(a) for a in (argv or sys.argv[1:]))}"
+            return suite.execute(args)
         return {"paper": cmd_paper, "run": cmd_run, "strategies": cmd_strategies}[args.command](args)
     except StudyError as exc:
         print(f"{PROG}: error: {' '.join(str(exc).split())}", file=sys.stderr)

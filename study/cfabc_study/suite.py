@@ -1,0 +1,603 @@
+"""The scenario suite: every scenario of ``scenarios/`` with passive, CBC, CFABC,
+CFABC+LESO and any controller FMU that speaks our interface.
+
+    python -m cfabc_study suite --controller my_controller.fmu --out results/suite
+
+A controller FMU *speaks our interface* (``shared/spec/interface.md``) when it is an
+FMI 2.0 or 3.0 Co-Simulation FMU whose outputs include ``actuator[1..4].force`` (Real or
+Float64, N) and which reads measurements of the plant with the interface's names, types
+and units (any of ``body.z``, ``body.vz``, ``body.pitch``, ``body.pitchRate``,
+``body.roll``, ``body.rollRate``, ``suspension[1..4].deflection``, at least one). Anything
+else is refused before a run starts, in one line naming what is missing or mismatched.
+Further inputs are allowed (CfabcController has an external reference) and keep their
+start values; the report lists them.
+
+Each (scenario, controller, seed) is one task on a dask.distributed cluster (the
+sweep's LocalCluster, or ``--scheduler``); a task runs the native runner ``cosim-run``
+on the pair in a subprocess, saves the time series as Parquet and computes the metrics
+from that file (``suite_metrics``). A run that fails (an FMI error, a blow-up the plant
+refuses, a crash, a timeout) is a row with its status, the time and the message, and
+the suite goes on. ``suite_report`` then writes the tables, figures and ``report.md``.
+
+PythonFMU controllers (their generationTool says so) are supported: their binary
+expects the Python library in the process, as it is under fmpy, so the task preloads
+this interpreter's ``libpython`` into ``cosim-run`` (``LD_PRELOAD``; Linux only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import re
+import shlex
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+import zipfile
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import names as N
+from . import suite_metrics as sm
+from .names import CONTROLLER_FMU, PLANT_FMU, fmu_dir
+from .options import FMI_HELP, fmi_version, positive, positive_int
+from .suite_scenarios import EventRoad, Scenario, ScenarioError, load_folder, select
+from .sweep import ListOption, SweepError, _seeds, dask_client, default_workers, describe_client, find_runner
+
+PROG = "cfabc_study suite"
+
+#: the interface of shared/spec/interface.md: measurements (plant -> controller) and
+#: actuator forces (controller -> plant), with their units
+MEASUREMENTS: dict[str, str] = {
+    N.BODY_Z: "m", N.BODY_VZ: "m/s", N.BODY_PITCH: "rad", N.BODY_PITCH_RATE: "rad/s",
+    N.BODY_ROLL: "rad", N.BODY_ROLL_RATE: "rad/s", **{N.deflection(i): "m" for i in N.STATIONS},
+}
+ACTUATORS: dict[str, str] = {N.actuator_force(i): "N" for i in N.STATIONS}
+REAL_TYPES = ("Real", "Float64")
+
+#: our strategies: (key, label, mode); all with the terrain-following reference of the
+#: paper study (reference.mode = 1, also the FMU's default) and the FMU's default gains,
+#: so that CBC has CFABC's linear gains (equal-gain CBC)
+BUILTIN = (("passive", "Passive", N.MODE_PASSIVE), ("cbc", "CBC", N.MODE_CBC),
+           ("cfabc", "CFABC", N.MODE_CFABC), ("cfabc-leso", "CFABC+LESO", N.MODE_CFABC_LESO))
+
+#: the example controllers of the repository (PythonFMU sources), for --example-controllers
+EXAMPLES = (("tests/python/skyhook/skyhook.py", "Skyhook"), ("tests/python/modal_pid/modal_pid.py", "ModalPid"))
+
+STATUS_OK = "ok"
+
+
+class SuiteError(Exception):
+    """An error the command line reports as one line."""
+
+
+def repo_root() -> Path:
+    here = Path(__file__).resolve().parents[2]
+    return here if (here / "Cargo.toml").exists() else Path.cwd()
+
+
+# --------------------------------------------------------------------------- FMUs
+
+@dataclass(frozen=True)
+class Variable:
+    name: str
+    causality: str
+    type: str
+    unit: str | None
+    start: str | None
+    min: float | None = None
+    max: float | None = None
+
+
+@dataclass(frozen=True)
+class FmuInfo:
+    path: str
+    model_identifier: str
+    fmi_version: str
+    generation_tool: str
+    variables: dict[str, Variable] = field(repr=False)
+
+    @property
+    def python_fmu(self) -> bool:
+        return self.generation_tool.startswith("PythonFMU")
+
+    def by_causality(self, causality: str) -> dict[str, Variable]:
+        return {n: v for n, v in self.variables.items() if v.causality == causality}
+
+    def summary(self) -> dict[str, str]:
+        return {"path": self.path, "model": self.model_identifier, "fmi": self.fmi_version,
+                "tool": self.generation_tool}
+
+
+def _float(text: str | None) -> float | None:
+    try:
+        return None if text is None else float(text)
+    except ValueError:
+        return None
+
+
+def read_fmu(path: Path) -> FmuInfo:
+    """The model description of an FMI 2.0 or 3.0 Co-Simulation FMU (SuiteError if it is not one)."""
+    if not path.is_file():
+        raise SuiteError(f"FMU not found: {path}")
+    try:
+        with zipfile.ZipFile(path) as z:
+            root = ET.fromstring(z.read("modelDescription.xml"))
+    except (zipfile.BadZipFile, KeyError, ET.ParseError, OSError) as exc:
+        raise SuiteError(f"cannot read {path} as an FMU: {exc}") from None
+    version = root.get("fmiVersion", "")
+    cs = root.find("CoSimulation")
+    if not (version.startswith("2.") or version.startswith("3.")):
+        raise SuiteError(f"{path}: FMI version '{version}' (the suite takes FMI 2.0 and 3.0)")
+    if cs is None:
+        raise SuiteError(f"{path}: not a Co-Simulation FMU (no <CoSimulation>)")
+    variables: dict[str, Variable] = {}
+    for sv in root.find("ModelVariables") if root.find("ModelVariables") is not None else []:
+        if version.startswith("2."):
+            typed = next(iter(sv), None)
+            if typed is None:
+                continue
+            ty, attrs = typed.tag, typed.attrib
+        else:
+            ty, attrs = sv.tag, sv.attrib
+        name = sv.get("name", "")
+        variables[name] = Variable(name, sv.get("causality", "local"), ty, attrs.get("unit"), attrs.get("start"),
+                                   _float(attrs.get("min")), _float(attrs.get("max")))
+    return FmuInfo(str(path), cs.get("modelIdentifier", path.stem), version, root.get("generationTool", ""),
+                   variables)
+
+
+def _unit_problem(v: Variable, unit: str) -> str | None:
+    if v.type not in REAL_TYPES:
+        return f"{v.name} is {v.type}, not Real/Float64"
+    # No unit at all is accepted (some exporters write none); a different one is not.
+    if v.unit is not None and v.unit != unit:
+        return f"{v.name} is in {v.unit}, not {unit}"
+    return None
+
+
+def qualify_controller(info: FmuInfo) -> tuple[list[str], list[str]]:
+    """(the measurements it reads, its other inputs) if a controller FMU speaks our
+    interface; else SuiteError naming every missing output or input and every unit or type
+    mismatch. Inputs outside the interface (CfabcController's external reference, say) are
+    allowed: nothing feeds them, so they keep their start values, which they must have."""
+    who = Path(info.path).name
+    outputs, inputs = info.by_causality("output"), info.by_causality("input")
+    missing = [n for n in ACTUATORS if n not in outputs]
+    problems = []
+    if missing:
+        problems.append(f"missing output{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    problems += [p for n, u in ACTUATORS.items() if n in outputs and (p := _unit_problem(outputs[n], u))]
+    reads = [n for n in MEASUREMENTS if n in inputs]
+    if not reads:
+        problems.append(f"missing inputs: it reads none of the measurements {', '.join(MEASUREMENTS)}")
+    problems += [p for n in reads if (p := _unit_problem(inputs[n], MEASUREMENTS[n]))]
+    others = [n for n in inputs if n not in MEASUREMENTS]
+    unset = [n for n in others if inputs[n].start is None]
+    if unset:
+        problems.append(f"input{'s' if len(unset) > 1 else ''} {', '.join(unset)} "
+                        "outside the interface without a start value (nothing would set it)")
+    if problems:
+        raise SuiteError(f"controller {who} does not speak the interface of interface.md: {'; '.join(problems)}")
+    return reads, others
+
+
+def qualify_plant(info: FmuInfo, scenarios: Sequence[Scenario]) -> None:
+    """The plant must feed the measurements, take the actuator forces, have every output the
+    metrics read and every parameter the scenarios set, within its declared ranges."""
+    who = Path(info.path).name
+    outputs, inputs = info.by_causality("output"), info.by_causality("input")
+    missing = [n for n in [*MEASUREMENTS, *sm.PLANT_SIGNALS] if n not in outputs]
+    missing = list(dict.fromkeys(missing))
+    missing_in = [n for n in ACTUATORS if n not in inputs]
+    absent = [n for n in sm.PLANT_CONSTANTS if n not in info.variables]
+    problems = []
+    if missing:
+        problems.append(f"missing outputs {', '.join(missing)}")
+    if missing_in:
+        problems.append(f"missing inputs {', '.join(missing_in)}")
+    if absent:
+        problems.append(f"missing variables {', '.join(absent)}")
+    if problems:
+        raise SuiteError(f"plant {who} cannot run the suite: {'; '.join(problems)}")
+    for sc in scenarios:
+        for name, value in sc.plant_values().items():
+            v = info.variables.get(name)
+            if v is None or v.causality not in ("parameter", "input"):
+                raise SuiteError(f"scenario {sc.name}: plant {who} has no parameter {name}")
+            if (v.min is not None and value < v.min) or (v.max is not None and value > v.max):
+                raise SuiteError(f"scenario {sc.name}: {name} = {value:g} is outside the plant's range "
+                                 f"[{v.min if v.min is not None else '-inf'}, {v.max if v.max is not None else 'inf'}]")
+
+
+def event_fits(sc: Scenario, plant: FmuInfo) -> None:
+    """An event scenario must let the rear wheels clear the event before the run ends."""
+    if not isinstance(sc.road, EventRoad):
+        return
+    lx = [_float(plant.variables[N.plant_lx(i)].start) for i in N.STATIONS]
+    wheelbase = max(x for x in lx if x is not None) - min(x for x in lx if x is not None)
+    cleared = (sc.road.start + sc.road.length + wheelbase) / sc.speed
+    if cleared >= sc.duration:
+        raise SuiteError(f"scenario {sc.name}: the rear wheels leave the event at {cleared:.2f} s, "
+                         f"not before the end of the run ({sc.duration:g} s)")
+
+
+# --------------------------------------------------------------------------- controllers and tasks
+
+@dataclass(frozen=True)
+class Controller:
+    key: str
+    label: str
+    path: str
+    #: start values set in the controller only (runner syntax controller:NAME=VALUE)
+    start_values: tuple[tuple[str, str], ...] = ()
+    external: bool = False
+    python_fmu: bool = False
+    reads: tuple[str, ...] = ()
+    #: inputs outside the interface, held at their start values
+    unconnected: tuple[str, ...] = ()
+
+
+def builtin_controllers(path: Path) -> list[Controller]:
+    return [Controller(key, label, str(path), (("mode", str(mode)), ("reference.mode", str(N.REFERENCE_TERRAIN))))
+            for key, label, mode in BUILTIN]
+
+
+def external_controller(path: Path, taken: set[str]) -> Controller:
+    info = read_fmu(path)
+    reads, others = qualify_controller(info)
+    base = re.sub(r"[^a-z0-9]+", "-", info.model_identifier.lower()).strip("-") or "controller"
+    key, n = base, 2
+    while key in taken:  # two FMUs with one modelIdentifier: keep both apart
+        key, n = f"{base}-{n}", n + 1
+    label = info.model_identifier if key == base else f"{info.model_identifier} ({path.name})"
+    return Controller(key, label, str(path.resolve()), (), True, info.python_fmu, tuple(reads), tuple(others))
+
+
+@dataclass(frozen=True)
+class Task:
+    index: int
+    scenario: Scenario
+    #: None for a scenario whose road has no seed
+    seed: int | None
+    controller: Controller
+    #: simulated time of this run, s (the scenario's, or less with --max-duration)
+    duration: float
+
+    @property
+    def series_name(self) -> str:
+        seed = f"seed{self.seed}" if self.seed is not None else "event"
+        return f"{self.scenario.name}--{self.controller.key}--{seed}.parquet"
+
+
+@dataclass(frozen=True)
+class Settings:
+    runner: str
+    plant: str
+    series_dir: str
+    timeout: float = 600.0
+    #: the Python shared library to preload for PythonFMU controllers ("" if none is needed)
+    libpython: str = ""
+
+    def outputs(self) -> list[str]:
+        return ([f"plant:{n}" for n in sm.PLANT_SIGNALS + sm.PLANT_CONSTANTS]
+                + [f"controller:{n}" for n in sm.CONTROLLER_SIGNALS])
+
+    def command(self, task: Task, csv: Path) -> list[str]:
+        sc = task.scenario
+        cmd = [self.runner, "--plant", self.plant, "--controller", task.controller.path,
+               "--stop-time", repr(task.duration), "--step", repr(sc.step), "--csv", str(csv),
+               "--outputs", ",".join(self.outputs())]
+        for name, value in sc.plant_values(task.seed).items():
+            cmd += ["--start-values", f"plant:{name}={value!r}"]
+        for name, value in task.controller.start_values:
+            cmd += ["--start-values", f"controller:{name}={value}"]
+        return cmd
+
+    def environment(self, task: Task) -> dict[str, str] | None:
+        if not task.controller.python_fmu:
+            return None
+        env = dict(os.environ)
+        env["LD_PRELOAD"] = " ".join(p for p in (self.libpython, env.get("LD_PRELOAD", "")) if p)
+        return env
+
+
+def shared_libpython() -> str:
+    """This interpreter's shared Python library (PythonFMU binaries need its symbols)."""
+    libdir, name = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("LDLIBRARY")
+    candidate = Path(libdir or "") / (name or "")
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not candidate.is_file():
+        raise SuiteError(f"a PythonFMU controller needs a shared libpython, and this Python ({sys.executable}) "
+                         "has none (build it with --enable-shared)")
+    if not sys.platform.startswith("linux"):
+        raise SuiteError("PythonFMU controllers run through cosim-run on Linux only (LD_PRELOAD of libpython)")
+    return str(candidate)
+
+
+#: the runner's one-line FMI error, e.g. "controller Skyhook: fmi2DoStep returned Fatal at t = 0.05 s: detail"
+FMI_ERROR = re.compile(r"^(?P<fmu>plant|controller)(?: [^:]*)?: (?P<call>\w+) returned (?P<status>\w+)"
+                       r"(?: at t = (?P<time>\S+) s)?: (?P<detail>.*)$")
+
+
+def parse_failure(line: str) -> dict[str, Any]:
+    """Status, FMU, time and message of the runner's error line."""
+    text = line.removeprefix("cosim-run: error: ").strip()
+    m = FMI_ERROR.match(text)
+    if m is None:
+        return {"status": "error", "failed_fmu": "", "fmi_status": "", "fail_time": math.nan, "message": text}
+    t = m.group("time")
+    return {"status": "error", "failed_fmu": m.group("fmu"), "fmi_status": m.group("status"),
+            "fail_time": float(t) if t else math.nan, "message": f"{m.group('call')}: {m.group('detail')}"}
+
+
+def empty_row(task: Task) -> dict[str, Any]:
+    sc, c = task.scenario, task.controller
+    return {
+        "task": task.index, "scenario": sc.name, "group": sc.group, "controller": c.key, "label": c.label,
+        "external": c.external, "seed": -1 if task.seed is None else task.seed, "duration": task.duration,
+        "step": sc.step, "status": STATUS_OK, "failed_fmu": "", "fmi_status": "", "fail_time": math.nan,
+        "message": "", "series": "", "task_seconds": math.nan, "worker_pid": os.getpid(),
+        **{k: math.nan for k in sm.METRICS},
+    }
+
+
+def read_series(csv: Path):
+    import pandas as pd
+
+    # round_trip: the runner prints the shortest repr of each double; the default fast
+    # parser may land one ulp off, and the series must be the run's values exactly.
+    return pd.read_csv(csv, float_precision="round_trip")
+
+
+def write_series(series, path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    # Byte-stream split (without dictionaries) lets zstd find the redundancy in the
+    # doubles' exponent bytes: a quarter smaller than plain zstd, and lossless.
+    pq.write_table(pa.Table.from_pandas(series, preserve_index=False), path, compression="zstd",
+                   use_dictionary=False, use_byte_stream_split=True)
+
+
+def run_task(task: Task, settings: Settings) -> dict[str, Any]:
+    """One run through cosim-run; never raises: a failure is a row with its status."""
+    row = empty_row(task)
+    t0 = time.perf_counter()
+    try:
+        with tempfile.TemporaryDirectory(prefix=f"cfabc-suite-{task.index}-") as tmp:
+            csv = Path(tmp) / "series.csv"
+            proc = subprocess.run(settings.command(task, csv), cwd=tmp, capture_output=True, text=True,
+                                  timeout=settings.timeout, env=settings.environment(task))
+            if proc.returncode < 0:
+                row.update(status="crashed", message=f"cosim-run killed by signal {-proc.returncode}")
+            elif proc.returncode != 0:
+                lines = (proc.stderr or proc.stdout).strip().splitlines()
+                row.update(parse_failure(lines[-1] if lines else f"cosim-run exited with {proc.returncode}"))
+            else:
+                series = read_series(csv)
+                write_series(series, Path(settings.series_dir) / task.series_name)
+                row["series"] = task.series_name
+                values = sm.compute(series, task.scenario.step)
+                row.update(values)
+                if not all(math.isfinite(v) for v in values.values()):
+                    row.update(status="non-finite", message="a metric is not finite")
+    except subprocess.TimeoutExpired:
+        row.update(status="timeout", message=f"cosim-run timed out after {settings.timeout:g} s")
+    except (OSError, ValueError, KeyError) as exc:  # ValueError, KeyError: a malformed series
+        row.update(status="error", message=f"{type(exc).__name__}: {exc}")
+    row["task_seconds"] = time.perf_counter() - t0
+    return row
+
+
+def make_tasks(scenarios: Sequence[Scenario], controllers: Sequence[Controller], seeds: Sequence[int] | None,
+               max_duration: float | None) -> list[Task]:
+    tasks: list[Task] = []
+    for sc in scenarios:
+        duration = sc.duration if max_duration is None else min(sc.duration, max_duration)
+        steps = round(duration / sc.step)
+        if steps < 1:
+            raise SuiteError(f"--max-duration {max_duration:g} is shorter than one step of {sc.name}")
+        duration = steps * sc.step if duration != sc.duration else duration
+        run_seeds: list[int | None] = list(seeds or [sc.road.seed]) if sc.seeded else [None]
+        for seed in run_seeds:
+            for c in controllers:
+                tasks.append(Task(len(tasks), sc, seed, c, duration))
+    return tasks
+
+
+def run_on(client: Any, tasks: Sequence[Task], settings: Settings, show_progress: bool) -> list[dict[str, Any]]:
+    from dask.distributed import progress, wait
+
+    futures = client.map(run_task, list(tasks), settings=settings, pure=False)
+    if show_progress:
+        progress(futures)
+        print(flush=True)  # the text bar ends without a newline
+    wait(futures)
+    rows = []
+    for task, fut in zip(tasks, futures, strict=True):
+        if fut.status == "finished":
+            rows.append(fut.result())
+        else:  # the worker died: the run is a failed row like any other
+            row = empty_row(task)
+            row.update(status="crashed", message=f"task {fut.status}: {fut.exception()!r}", worker_pid=-1)
+            rows.append(row)
+    return sorted(rows, key=lambda r: r["task"])
+
+
+# --------------------------------------------------------------------------- example controllers
+
+def build_examples(folder: Path) -> list[Path]:
+    """Builds the repository's example PythonFMU controllers into ``folder``."""
+    root = repo_root()
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for source, model in EXAMPLES:
+        src = root / source
+        if not src.is_file():
+            raise SuiteError(f"example controller source not found: {src}")
+        env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+        proc = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(src), "-d", str(folder)],
+                              capture_output=True, text=True, env=env, timeout=600)
+        fmu = folder / f"{model}.fmu"
+        if proc.returncode != 0 or not fmu.is_file():
+            lines = (proc.stderr or proc.stdout).strip().splitlines()
+            raise SuiteError(f"cannot build {src} with pythonfmu: {lines[-1] if lines else proc.returncode}")
+        out.append(fmu)
+    return out
+
+
+# --------------------------------------------------------------------------- command line
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    root = repo_root()
+    p.add_argument("--controller", dest="controllers", type=Path, nargs="+", action="extend", default=[],
+                   metavar="FMU", help="a controller FMU that speaks the interface (repeatable)")
+    p.add_argument("--example-controllers", action="store_true",
+                   help="also build and run the repository's PythonFMU examples (skyhook, modal PID)")
+    p.add_argument("--plant", type=Path, default=None,
+                   help="the plant FMU (default: HeavyVehicle7Dof.fmu of --dist)")
+    p.add_argument("--scenarios", action=ListOption, parse=_names, default=None, metavar="NAME",
+                   help="scenario names or groups (paper, random-road, discrete-event, load-event) (default: all)")
+    p.add_argument("--scenario-dir", type=Path, default=root / "scenarios",
+                   help="folder of the scenario files (default: %(default)s)")
+    p.add_argument("--seeds", action=ListOption, parse=_seeds, metavar="SEED", default=None,
+                   help="road seeds of the random-road scenarios, e.g. 1,2,3 or 1-5 (default: each file's seed)")
+    p.add_argument("--out", type=Path, default=root / "results" / "suite", help="output folder (default: %(default)s)")
+    p.add_argument("--docs", type=Path, default=None, metavar="DIR",
+                   help="also write DIR/suite.md with its figures in DIR/suite/ (e.g. docs)")
+    p.add_argument("--max-duration", type=positive, default=None, metavar="S",
+                   help="run each scenario for at most S seconds (quick checks; the report says so)")
+    p.add_argument("--workers", type=positive_int, default=None,
+                   help=f"LocalCluster worker processes (default: one per core, here {default_workers()})")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use an existing dask scheduler, e.g. tcp://host:8786, instead of a LocalCluster")
+    p.add_argument("--dist", type=Path, default=root / "dist",
+                   help="folder with HeavyVehicle7Dof.fmu and CfabcController.fmu (default: %(default)s)")
+    p.add_argument("--fmi", type=fmi_version, default=2, metavar="{2,3}", help=FMI_HELP)
+    p.add_argument("--runner", type=Path, default=None,
+                   help="the cosim-run binary (default: target/release/cosim-run, built if missing)")
+    p.add_argument("--no-build", action="store_true", help="never build the runner; fail if it is missing")
+    p.add_argument("--timeout", type=positive, default=600.0, help="per-run limit in s (default: 600)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _names(text: str) -> list[str]:
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"empty list '{text}'")
+    return list(dict.fromkeys(items))
+
+
+@dataclass
+class Plan:
+    scenarios: list[Scenario]
+    controllers: list[Controller]
+    tasks: list[Task]
+    settings: Settings
+    plant: FmuInfo
+    fmus: dict[str, dict[str, str]]
+    out: Path
+
+
+def plan_from_args(args: argparse.Namespace) -> Plan:
+    """Everything that can be checked before a cluster starts."""
+    if args.scheduler is not None and args.workers is not None:
+        raise SuiteError("--workers applies to the local cluster only, not with --scheduler")
+    folder = fmu_dir(args.dist, args.fmi)
+    ours = folder / CONTROLLER_FMU
+    plant_path = args.plant or folder / PLANT_FMU
+    try:
+        scenarios = select(load_folder(args.scenario_dir), args.scenarios)
+    except ScenarioError as exc:
+        raise SuiteError(str(exc)) from None
+    plant = read_fmu(plant_path)
+    qualify_plant(plant, scenarios)
+    for sc in scenarios:
+        event_fits(sc, plant)
+    controllers = builtin_controllers(ours.resolve())
+    fmus = {"plant": plant.summary(), "cfabc": read_fmu(ours).summary()}
+    _, ours_unconnected = qualify_controller(read_fmu(ours))
+    controllers = [dataclasses.replace(c, unconnected=tuple(ours_unconnected)) for c in controllers]
+    paths = list(args.controllers)
+    if args.example_controllers:
+        paths += build_examples(args.out / "controllers")
+    for path in paths:
+        c = external_controller(path, {c.key for c in controllers})
+        controllers.append(c)
+        fmus[c.key] = read_fmu(path).summary()
+    libpython = shared_libpython() if any(c.python_fmu for c in controllers) else ""
+    runner = find_runner(args.runner, build=not args.no_build)
+    series = args.out / "series"
+    tasks = make_tasks(scenarios, controllers, args.seeds, args.max_duration)
+    settings = Settings(str(runner.resolve()), str(plant_path.resolve()), str(series.resolve()), args.timeout,
+                        libpython)
+    return Plan(scenarios, controllers, tasks, settings, plant, fmus, args.out)
+
+
+def run(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from . import suite_report
+
+    plan = plan_from_args(args)
+    n_ext = sum(c.external for c in plan.controllers)
+    print(f"{PROG}: {len(plan.scenarios)} scenarios x {len(plan.controllers)} controllers "
+          f"({', '.join(c.label for c in plan.controllers)}) = {len(plan.tasks)} runs", flush=True)
+    series = Path(plan.settings.series_dir)
+    series.mkdir(parents=True, exist_ok=True)
+    for old in series.glob("*.parquet"):  # a previous suite's series would be mistaken for this one's
+        old.unlink()
+    t0 = time.perf_counter()
+    with dask_client(args.workers, args.scheduler) as client:
+        started = time.perf_counter()
+        print(f"{PROG}: dask cluster with {describe_client(client)} (up in {started - t0:.1f} s)", flush=True)
+        rows = run_on(client, plan.tasks, plan.settings, show_progress=not args.no_progress)
+        finished = time.perf_counter()
+    results = pd.DataFrame(rows)
+    meta = {
+        "command": getattr(args, "command_line", None) or " ".join(shlex.quote(a) for a in sys.argv),
+        "runs": len(results), "failed": int((results["status"] != STATUS_OK).sum()),
+        "run_seconds": finished - started, "total_seconds": time.perf_counter() - t0,
+        "cluster": args.scheduler or f"LocalCluster({args.workers or default_workers()} workers)",
+        "max_duration": args.max_duration, "seeds": args.seeds, "fmus": plan.fmus,
+        "controllers": [asdict(c) for c in plan.controllers], "python_fmu_preload": plan.settings.libpython,
+    }
+    paths = suite_report.write_all(results, plan.scenarios, plan.controllers, meta, plan.out, args.docs)
+    meta["report_seconds"] = time.perf_counter() - finished
+    meta["total_seconds"] = time.perf_counter() - t0
+    (plan.out / "suite.json").write_text(json.dumps(meta, indent=2, default=str))
+    failed = results[results["status"] != STATUS_OK]
+    print(f"{PROG}: {len(results)} runs in {meta['run_seconds']:.1f} s on the cluster, "
+          f"{meta['total_seconds']:.1f} s in all; wrote {', '.join(str(p) for p in paths)}", flush=True)
+    for _, r in failed.iterrows():
+        when = f" at t = {r['fail_time']:g} s" if math.isfinite(r["fail_time"]) else ""
+        print(f"{PROG}: {r['label']} in {r['scenario']}: {r['status']}{when}: {r['message']}", flush=True)
+    ours = failed[~failed["external"]]
+    if len(ours):
+        first = ours.iloc[0]
+        print(f"{PROG}: error: {len(ours)} run(s) of our own controller failed, e.g. {first['label']} in "
+              f"{first['scenario']}: {' '.join(str(first['message']).split())}", file=sys.stderr)
+        return 1
+    if n_ext and len(failed):
+        print(f"{PROG}: {len(failed)} run(s) of external controllers failed; see the report", flush=True)
+    return 0
+
+
+def execute(args: argparse.Namespace) -> int:
+    try:
+        return run(args)
+    # SweepError: the runner lookup and the scheduler connection are the sweep's
+    except (ScenarioError, SuiteError, SweepError) as exc:
+        print(f"{PROG}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
