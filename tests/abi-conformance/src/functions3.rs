@@ -360,7 +360,8 @@ impl Function3 {
             F::DoStep => inst.do_step(STEP),
             // The String and absent-type getters and setters with empty lists, and the
             // functions of missing capabilities with valid arrays.
-            other => Status(other.raw(inst.fmu, inst.c(), 0)),
+            // SAFETY: a live instance of this FMU.
+            other => Status(unsafe { other.raw(inst.fmu, inst.c(), 0) }),
         };
         Some(status)
     }
@@ -377,13 +378,19 @@ impl Function3 {
             unsafe { fmu.api.fmi3FreeInstance(ptr::null_mut()) };
             return Some(Status::OK);
         }
-        Some(Status(self.raw(fmu, ptr::null_mut(), 1)))
+        // SAFETY: a NULL instance.
+        Some(Status(unsafe { self.raw(fmu, ptr::null_mut(), 1) }))
     }
 
     /// The raw call of this function on `c` with `n` (0 or 1) value references and values
     /// and otherwise valid arrays and slots (a valid-looking but unknown FMU state). Used
-    /// with a NULL instance, and for the functions the well-formed calls make raw.
-    fn raw(self, fmu: &Fmu3, c: h::fmi3Instance, n: usize) -> u32 {
+    /// with a NULL instance, for the functions the well-formed calls make raw, and by the
+    /// fuzzer for the functions of missing capabilities. Not for the functions without an
+    /// instance and FreeInstance.
+    ///
+    /// # Safety
+    /// `c` is NULL or a live instance of `fmu`.
+    pub unsafe fn raw(self, fmu: &Fmu3, c: h::fmi3Instance, n: usize) -> u32 {
         let api = &fmu.api;
         let vr = [fmu.md.variables.first().map_or(0, |v| v.value_reference)];
         let vr = vr.as_ptr();
@@ -404,8 +411,9 @@ impl Function3 {
         let (mut b1, mut b2, mut b3, mut b4, mut b5) = (false, false, false, false, false);
         let mut t = 0.0f64;
         let p64 = float64.as_mut_ptr();
-        // SAFETY: every array is valid for one element and every slot is writable; the FMU
-        // must refuse a NULL instance before it looks at anything else.
+        // SAFETY: `c` is NULL or live (this function's contract); every array is valid for
+        // one element and every slot is writable; the FMU must refuse a NULL instance before
+        // it looks at anything else.
         let status = unsafe {
             match self {
                 F::GetVersion

@@ -313,6 +313,9 @@ pub struct Runner<F: AnyFmu> {
     pub errors_logged: bool,
     /// Discards too: additionally instantiated with loggingOn.
     pub discards_logged: bool,
+    /// `current` was instantiated with the capturing logger (whatever was switched off
+    /// since).
+    pub capturing: bool,
     pub live: Vec<FmuState>,
     pub freed: Vec<FmuState>,
     pub serialized: Vec<u8>,
@@ -336,6 +339,7 @@ impl<F: AnyFmu> Runner<F> {
             current: Some(inst),
             errors_logged: true,
             discards_logged: true,
+            capturing: true,
             live: Vec::new(),
             freed: Vec::new(),
             serialized: serialized_state_of(fmu),
@@ -348,9 +352,11 @@ impl<F: AnyFmu> Runner<F> {
         self.current.as_ref().map_or(ptr::null_mut(), |i| i.handle())
     }
 
-    /// A new current instance (the previous one is freed), with its logging as given.
+    /// A new current instance (the previous one is freed), with its logging as given
+    /// (`errors_logged`: instantiated with the capturing logger).
     pub fn replace(&mut self, inst: F::Instance, errors_logged: bool, discards_logged: bool) {
         self.current = Some(inst);
+        self.capturing = errors_logged;
         self.errors_logged = errors_logged;
         self.discards_logged = discards_logged;
         self.live.clear();
@@ -620,7 +626,11 @@ pub fn seed() -> RngSeed {
     }
 }
 
-pub fn config() -> Config {
+/// The proptest configuration, after loading (and, if stale, building) the FMUs of `F`
+/// in this process: the cases run in forked children, whose first case must not pay
+/// for a build within its time limit.
+pub fn config<F: AnyFmu>() -> Config {
+    F::both();
     Config {
         rng_seed: seed(),
         cases: env_number("FUZZ_CASES", 300),
@@ -635,10 +645,11 @@ pub fn config() -> Config {
 
 /// How deep a fuzzer reaches: every (call, status) pair and how often it occurred, for
 /// `FUZZ_CASES` sequences of `strategy` run by `run`; printed, then the run's verdict.
-pub fn coverage_report<S: Strategy>(strategy: S, run: impl Fn(S::Value) -> Result<(), TestCaseError>)
+pub fn coverage_report<F: AnyFmu, S: Strategy>(strategy: S, run: impl Fn(S::Value) -> Result<(), TestCaseError>)
 where
     S::Value: std::fmt::Debug,
 {
+    F::both();
     *lock(&COVERAGE) = Some(BTreeMap::new());
     let mut runner = proptest::test_runner::TestRunner::new(Config {
         cases: env_number("FUZZ_CASES", 300),

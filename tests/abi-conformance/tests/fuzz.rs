@@ -604,7 +604,7 @@ fn run_calls(sequence: &Sequence<Call>) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(config())]
+    #![proptest_config(config::<Fmu>())]
 
     /// Random call sequences through the FMI 2.0 C ABI of both FMUs.
     #[test]
@@ -619,5 +619,5 @@ proptest! {
 #[test]
 #[ignore = "a report, not a check"]
 fn fuzz_coverage_report() {
-    coverage_report(sequence(call()), |s| run_sequence::<Fmu, _>(&s, run_calls));
+    coverage_report::<Fmu, _>(sequence(call()), |s| run_sequence::<Fmu, _>(&s, run_calls));
 }

@@ -1,0 +1,859 @@
+//! Fuzzing through the FMI 3.0 ABI (issue 10, item 5): random FMI 3.0 call sequences
+//! with random arguments through the C ABI of both packaged FMUs (`dist/fmi3/*.fmu`).
+//!
+//! A sequence picks an FMU and a starting state, then calls random FMI 3.0 functions:
+//! the getters and setters of every value type (with known and made-up value references,
+//! NULL arrays, and nValues other than nValueReferences), EnterInitializationMode with
+//! random experiments, fmi3DoStep with random times, step sizes and NULL out-pointers,
+//! the FMU-state functions with live, freed and made-up states and valid, foreign, random
+//! and mutated serializations, random instantiations (tokens of the other FMU and of FMI
+//! 2.0, eventModeUsed, required intermediate variables, resource paths), Model Exchange
+//! and Scheduled Execution instantiation, every function of a missing capability, and
+//! FMI 2.0 functions of the same library handed the FMI 3.0 instance. The arguments,
+//! strategies, runner and shared invariants are `abi_conformance::fuzzing`'s (which
+//! lists them and the `FUZZ_*` variables); FMI 3.0 adds:
+//! - nValues other than nValueReferences is refused (Error),
+//! - fmi3DoStep with a live instance writes false into its three flags, and on OK the
+//!   communication point plus the step into lastSuccessfulTime,
+//! - the variable `time` (value reference 0) read with OK is the master's time,
+//! - the functions of missing capabilities, Model Exchange / Scheduled Execution
+//!   instantiation and the FMI 2.0 functions given an FMI 3.0 handle never succeed.
+//!
+//! `FUZZ3_ABSENT_N_VALUES=1` also gives the getters and setters of the value types
+//! without variables an nValues other than nValueReferences = 0, which the runtime
+//! wrongly accepts (see `misuse3.rs`, the_value_types_without_variables_refuse_an_n_values_other_than_n);
+//! off by default until that is fixed, so that the run finds other problems.
+//! `FUZZ_CASES=100000 cargo test --release -p abi-conformance --test fuzz3` for the full run.
+
+use abi_conformance::fmi_sys::fmi3 as h;
+use abi_conformance::fmu3::UNWRITTEN;
+use abi_conformance::fuzzing::*;
+use abi_conformance::*;
+use proptest::prelude::*;
+use proptest::sample::select;
+use std::ffi::CString;
+use std::ptr;
+
+// ---------------------------------------------------------------------------------------
+// The generated arguments of FMI 3.0's own calls
+// ---------------------------------------------------------------------------------------
+
+#[derive(Debug, Clone, Copy)]
+enum TokenArg {
+    Valid,
+    OtherFmu,
+    /// The FMI 2.0 GUID of the same FMU.
+    Fmi2Guid,
+    Wrong,
+    Empty,
+    Null,
+}
+
+#[derive(Debug, Clone)]
+struct InstantiateArgs {
+    name: Option<&'static str>,
+    token: TokenArg,
+    resource: Option<u8>,
+    callbacks: Callbacks,
+    logging_on: bool,
+    event_mode_used: bool,
+    early_return_allowed: bool,
+    required_intermediate: Vec<VrArg>,
+}
+
+/// nValues relative to nValueReferences (with valid arrays; NULL arrays get n).
+#[derive(Debug, Clone, Copy)]
+enum NValues {
+    Same,
+    More(usize),
+    Fewer(usize),
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Typed {
+    Float64,
+    Int32,
+    Boolean,
+    String,
+}
+
+#[derive(Debug, Clone)]
+enum Call {
+    GetVersion,
+    SetDebugLogging {
+        on: bool,
+        categories: Vec<&'static str>,
+        categories_ptr: Ptr,
+    },
+    Instantiate(InstantiateArgs),
+    /// fmi3InstantiateModelExchange or, if `scheduled`, fmi3InstantiateScheduledExecution.
+    InstantiateOther {
+        scheduled: bool,
+        logger: bool,
+    },
+    FreeInstance,
+    EnterInitializationMode {
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    },
+    ExitInitializationMode,
+    Terminate,
+    Reset,
+    Get(Typed, Arrays, NValues),
+    SetFloat64(Arrays, NValues, Vec<RealArg>),
+    SetInt32(Arrays, NValues, Vec<i32>),
+    /// The bytes of the C `bool`s, any value.
+    SetBoolean(Arrays, NValues, Vec<u8>),
+    SetString(Arrays, NValues),
+    /// A getter or setter (index into `Function3::ABSENT_*`) of a type without variables.
+    GetAbsent(usize, Arrays, NValues),
+    SetAbsent(usize, Arrays, NValues),
+    /// GetFloat64 of the variable `time`.
+    GetTime,
+    GetFmuState(Option<StateArg>),
+    SetFmuState(StateArg),
+    FreeFmuState(Option<StateArg>),
+    SerializedFmuStateSize(StateArg, Ptr),
+    SerializeFmuState(StateArg, Ptr, i64),
+    DeserializeFmuState(BytesArg, Ptr, Option<StateArg>),
+    /// Deserialize followed by SetFMUState of the result: the path a corrupt state takes.
+    DeserializeAndSet(BytesArg),
+    DoStep {
+        t: TimeArg,
+        h: f64,
+        no_set_prior: bool,
+        /// eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime.
+        outputs: [Ptr; 4],
+    },
+    /// A function of a capability the FMUs lack (index into those of `Function3::ALL`).
+    Unsupported(usize),
+    /// An FMI 2.0 function of the same library given this FMI 3.0 instance.
+    Fmi2Function(usize),
+    /// Reset, then the normal sequence into the given state (all must succeed).
+    Restart(State),
+}
+
+// ---------------------------------------------------------------------------------------
+// Strategies
+// ---------------------------------------------------------------------------------------
+
+fn n_values() -> impl Strategy<Value = NValues> {
+    prop_oneof![
+        8 => Just(NValues::Same),
+        1 => (1..4usize).prop_map(NValues::More),
+        1 => (1..3usize).prop_map(NValues::Fewer),
+    ]
+}
+
+fn typed() -> impl Strategy<Value = Typed> {
+    prop_oneof![
+        4 => Just(Typed::Float64),
+        2 => Just(Typed::Int32),
+        2 => Just(Typed::Boolean),
+        1 => Just(Typed::String),
+    ]
+}
+
+fn instantiate_args() -> impl Strategy<Value = InstantiateArgs> {
+    (
+        select(vec![
+            Some("fuzz"),
+            Some("with spaces {x}"),
+            Some(""),
+            Some("100% sure"),
+            None,
+        ]),
+        prop_oneof![
+            6 => Just(TokenArg::Valid),
+            1 => Just(TokenArg::OtherFmu),
+            1 => Just(TokenArg::Fmi2Guid),
+            1 => Just(TokenArg::Wrong),
+            1 => Just(TokenArg::Empty),
+            1 => Just(TokenArg::Null),
+        ],
+        prop::option::weighted(0.9, 0..6u8),
+        select(vec![
+            Callbacks::Capture,
+            Callbacks::Capture,
+            Callbacks::Capture,
+            Callbacks::NullLogger,
+            Callbacks::NullFunctions,
+        ]),
+        any::<bool>(),
+        prop::bool::weighted(0.1),
+        any::<bool>(),
+        prop::collection::vec(vr_arg(), 0..3),
+    )
+        .prop_map(
+            |(name, token, resource, callbacks, logging_on, event_mode_used, early_return_allowed, required)| {
+                InstantiateArgs {
+                    name,
+                    token,
+                    resource,
+                    callbacks,
+                    logging_on,
+                    event_mode_used,
+                    early_return_allowed,
+                    required_intermediate: required,
+                }
+            },
+        )
+}
+
+fn call() -> impl Strategy<Value = Call> {
+    prop_oneof![
+        1 => Just(Call::GetVersion),
+        1 => (any::<bool>(), prop::collection::vec(category(), 0..3), ptr_arg())
+            .prop_map(|(on, categories, categories_ptr)| Call::SetDebugLogging { on, categories, categories_ptr }),
+        1 => instantiate_args().prop_map(Call::Instantiate),
+        1 => (any::<bool>(), any::<bool>()).prop_map(|(scheduled, logger)| Call::InstantiateOther { scheduled, logger }),
+        1 => Just(Call::FreeInstance),
+        3 => (prop::option::of(real_value()), prop_oneof![4 => Just(0.0), 1 => real_value()], prop::option::of(real_value()))
+            .prop_map(|(tolerance, start, stop)| Call::EnterInitializationMode { tolerance, start, stop }),
+        3 => Just(Call::ExitInitializationMode),
+        1 => Just(Call::Terminate),
+        1 => Just(Call::Reset),
+        8 => (typed(), arrays(), n_values()).prop_map(|(t, a, n)| Call::Get(t, a, n)),
+        6 => (arrays(), n_values(), prop::collection::vec(real_arg(), 5)).prop_map(|(a, n, v)| Call::SetFloat64(a, n, v)),
+        2 => (arrays(), n_values(), prop::collection::vec(integer_value(), 5)).prop_map(|(a, n, v)| Call::SetInt32(a, n, v)),
+        2 => (arrays(), n_values(), prop::collection::vec(boolean_value().prop_map(|b| b as u8), 5))
+            .prop_map(|(a, n, v)| Call::SetBoolean(a, n, v)),
+        1 => (arrays(), n_values()).prop_map(|(a, n)| Call::SetString(a, n)),
+        2 => (0..9usize, arrays(), n_values()).prop_map(|(i, a, n)| Call::GetAbsent(i, a, n)),
+        2 => (0..9usize, arrays(), n_values()).prop_map(|(i, a, n)| Call::SetAbsent(i, a, n)),
+        2 => Just(Call::GetTime),
+        3 => prop::option::weighted(0.9, state_arg()).prop_map(Call::GetFmuState),
+        3 => state_arg().prop_map(Call::SetFmuState),
+        2 => prop::option::weighted(0.9, state_arg()).prop_map(Call::FreeFmuState),
+        1 => (state_arg(), ptr_arg()).prop_map(|(s, p)| Call::SerializedFmuStateSize(s, p)),
+        2 => (state_arg(), ptr_arg(), select(vec![0i64, 0, 0, -1, 1, -100, i64::MIN / 2]))
+            .prop_map(|(s, p, d)| Call::SerializeFmuState(s, p, d)),
+        2 => (bytes_arg(), ptr_arg(), prop::option::weighted(0.9, state_arg()))
+            .prop_map(|(b, p, s)| Call::DeserializeFmuState(b, p, s)),
+        3 => bytes_arg().prop_map(Call::DeserializeAndSet),
+        24 => (time_arg(), step_size(), any::<bool>(), [ptr_arg(), ptr_arg(), ptr_arg(), ptr_arg()])
+            .prop_map(|(t, h, no_set_prior, outputs)| Call::DoStep { t, h, no_set_prior, outputs }),
+        3 => any::<usize>().prop_map(Call::Unsupported),
+        2 => any::<usize>().prop_map(Call::Fmi2Function),
+        3 => start_state().prop_map(Call::Restart),
+    ]
+}
+
+// ---------------------------------------------------------------------------------------
+// Running a sequence
+// ---------------------------------------------------------------------------------------
+
+/// The elements of the value buffers: at least 4 references plus 3 more values.
+const BUFFER: usize = 8;
+
+/// nValues for `n` references: `n` when both arrays are NULL (the wild length), else as
+/// `nv` says.
+fn n_values_for(a: &Arrays, n: usize, nv: NValues) -> usize {
+    if a.vr_ptr == Ptr::Null && a.value_ptr == Ptr::Null {
+        return n;
+    }
+    match nv {
+        NValues::Same => n,
+        NValues::More(k) => n + k,
+        NValues::Fewer(k) => n.saturating_sub(k),
+    }
+}
+
+fn or_null<T>(p: Ptr, valid: *mut T) -> *mut T {
+    if p == Ptr::Valid {
+        valid
+    } else {
+        ptr::null_mut()
+    }
+}
+
+fn run(r: &mut Runner<Fmu3>, call: &Call) -> Result<(), TestCaseError> {
+    let what = format!("{} {call:?}", r.fmu.model_identifier);
+    let (c, api) = (r.c(), &r.fmu.api);
+    let mut float64 = [0.0f64; BUFFER];
+    let mut int32 = [0i32; BUFFER];
+    let mut booleans = [UNWRITTEN; BUFFER];
+    let mut strings: [h::fmi3String; BUFFER] = [c"".as_ptr(); BUFFER];
+    let mut reals_to_check: usize = 0;
+    let mut booleans_to_check: usize = 0;
+    let mut instance_free = false;
+    let status: Status = match call {
+        Call::GetVersion => {
+            // SAFETY: no arguments; a static string comes back.
+            let p = unsafe { api.fmi3GetVersion() };
+            prop_assert!(!p.is_null());
+            instance_free = true;
+            Status::OK
+        }
+        Call::SetDebugLogging {
+            on,
+            categories,
+            categories_ptr,
+        } => {
+            let owned: Vec<CString> = categories.iter().map(|s| CString::new(*s).expect("no NUL")).collect();
+            let pointers: Vec<h::fmi3String> = owned.iter().map(|s| s.as_ptr()).collect();
+            let p = if *categories_ptr == Ptr::Valid {
+                pointers.as_ptr()
+            } else {
+                ptr::null()
+            };
+            // SAFETY: `p` is NULL or holds pointers.len() valid strings.
+            let s = Status(unsafe { api.fmi3SetDebugLogging(c, *on, pointers.len(), p) });
+            if s == Status::OK && !*on {
+                r.errors_logged = false;
+                r.discards_logged = false;
+            }
+            s
+        }
+        Call::Instantiate(args) => return instantiate(r, args),
+        Call::InstantiateOther { scheduled, logger } => return instantiate_other(r, *scheduled, *logger),
+        Call::FreeInstance => {
+            // Instance3::drop calls fmi3FreeInstance.
+            r.free();
+            if c.is_null() {
+                // SAFETY: NULL is allowed and must be ignored.
+                unsafe { api.fmi3FreeInstance(c) };
+            }
+            return Ok(());
+        }
+        Call::EnterInitializationMode { tolerance, start, stop } => {
+            // SAFETY: plain values.
+            let s = Status(unsafe {
+                api.fmi3EnterInitializationMode(
+                    c,
+                    tolerance.is_some(),
+                    tolerance.unwrap_or(0.0),
+                    *start,
+                    stop.is_some(),
+                    stop.unwrap_or(0.0),
+                )
+            });
+            if s == Status::OK {
+                r.set_time(*start);
+            }
+            s
+        }
+        // SAFETY: c is NULL or live.
+        Call::ExitInitializationMode => Status(unsafe { api.fmi3ExitInitializationMode(c) }),
+        // SAFETY: c is NULL or live.
+        Call::Terminate => Status(unsafe { api.fmi3Terminate(c) }),
+        Call::Reset => {
+            // SAFETY: c is NULL or live.
+            let s = Status(unsafe { api.fmi3Reset(c) });
+            if s == Status::OK {
+                r.set_time(0.0);
+            }
+            s
+        }
+        Call::Get(ty, a, nv) => {
+            let vrs: Vec<u32> = a.vrs.iter().map(|v| r.vr(v)).collect();
+            let (vp, n) = r.arrays(a, &vrs);
+            let m = n_values_for(a, n, *nv);
+            let p = a.value_ptr;
+            // SAFETY: each array is NULL or holds at least max(n, m) (<= BUFFER) elements; n
+            // is wild only when every array is NULL. The Booleans are bytes a C `bool` is
+            // written into.
+            let s = Status(unsafe {
+                match ty {
+                    Typed::Float64 => api.fmi3GetFloat64(c, vp, n, or_null(p, float64.as_mut_ptr()), m),
+                    Typed::Int32 => api.fmi3GetInt32(c, vp, n, or_null(p, int32.as_mut_ptr()), m),
+                    Typed::Boolean => api.fmi3GetBoolean(c, vp, n, or_null(p, booleans.as_mut_ptr()) as *mut bool, m),
+                    Typed::String => api.fmi3GetString(c, vp, n, or_null(p, strings.as_mut_ptr()), m),
+                }
+            });
+            check_n_values(&what, s, n, m)?;
+            if p == Ptr::Valid && s == Status::OK {
+                match ty {
+                    Typed::Float64 => {
+                        reals_to_check = n;
+                        if let Some(i) = vrs.iter().position(|&vr| vr == 0) {
+                            check_time(&what, float64[i], r.time())?;
+                        }
+                    }
+                    Typed::Boolean => booleans_to_check = n,
+                    _ => {}
+                }
+            }
+            s
+        }
+        Call::SetFloat64(a, nv, values) => {
+            let vrs: Vec<u32> = a.vrs.iter().map(|v| r.vr(v)).collect();
+            for (slot, (vr, arg)) in float64.iter_mut().zip(vrs.iter().zip(values)) {
+                *slot = r.real(*vr, arg);
+            }
+            let (vp, n) = r.arrays(a, &vrs);
+            let m = n_values_for(a, n, *nv);
+            // SAFETY: as above.
+            let s = Status(unsafe { api.fmi3SetFloat64(c, vp, n, or_null(a.value_ptr, float64.as_mut_ptr()), m) });
+            check_n_values(&what, s, n, m)?;
+            s
+        }
+        Call::SetInt32(a, nv, values) => {
+            let vrs: Vec<u32> = a.vrs.iter().map(|v| r.vr(v)).collect();
+            int32[..values.len()].copy_from_slice(values);
+            let (vp, n) = r.arrays(a, &vrs);
+            let m = n_values_for(a, n, *nv);
+            // SAFETY: as above.
+            let s = Status(unsafe { api.fmi3SetInt32(c, vp, n, or_null(a.value_ptr, int32.as_mut_ptr()), m) });
+            check_n_values(&what, s, n, m)?;
+            s
+        }
+        Call::SetBoolean(a, nv, values) => {
+            let vrs: Vec<u32> = a.vrs.iter().map(|v| r.vr(v)).collect();
+            booleans[..values.len()].copy_from_slice(values);
+            let (vp, n) = r.arrays(a, &vrs);
+            let m = n_values_for(a, n, *nv);
+            // SAFETY: as above; the FMU reads the bytes (any value is defined for it).
+            let s = Status(unsafe {
+                api.fmi3SetBoolean(c, vp, n, or_null(a.value_ptr, booleans.as_mut_ptr()) as *const bool, m)
+            });
+            check_n_values(&what, s, n, m)?;
+            s
+        }
+        Call::SetString(a, nv) => {
+            let vrs: Vec<u32> = a.vrs.iter().map(|v| r.vr(v)).collect();
+            let (vp, n) = r.arrays(a, &vrs);
+            let m = n_values_for(a, n, *nv);
+            // SAFETY: as above.
+            let s = Status(unsafe { api.fmi3SetString(c, vp, n, or_null(a.value_ptr, strings.as_mut_ptr()), m) });
+            check_n_values(&what, s, n, m)?;
+            s
+        }
+        Call::GetAbsent(i, a, nv) | Call::SetAbsent(i, a, nv) => {
+            let f = if matches!(call, Call::GetAbsent(..)) {
+                Function3::ABSENT_GETTERS[i % 9]
+            } else {
+                Function3::ABSENT_SETTERS[i % 9]
+            };
+            let vrs: Vec<u32> = a.vrs.iter().map(|v| r.vr(v)).collect();
+            let (vp, n) = r.arrays(a, &vrs);
+            let gated = n == 0 && env_number("FUZZ3_ABSENT_N_VALUES", 0) == 0;
+            let m = if gated { 0 } else { n_values_for(a, n, *nv) };
+            let s = absent(api, f, c, vp, n, a.value_ptr, m);
+            check_n_values(&what, s, n, m)?;
+            if n > 0 {
+                prop_assert_eq!(
+                    s,
+                    Status::ERROR,
+                    "{}: a type without variables accepted {:?}",
+                    what,
+                    vrs
+                );
+            }
+            s
+        }
+        Call::GetTime => {
+            let vr = [0u32];
+            // SAFETY: one-element arrays.
+            let s = Status(unsafe { api.fmi3GetFloat64(c, vr.as_ptr(), 1, float64.as_mut_ptr(), 1) });
+            if s == Status::OK {
+                reals_to_check = 1;
+                check_time(&what, float64[0], r.time())?;
+            }
+            s
+        }
+        Call::GetFmuState(slot) => {
+            let mut state = slot.as_ref().map_or(ptr::null_mut(), |s| r.state(s));
+            let p = if slot.is_some() {
+                &mut state as *mut h::fmi3FMUState
+            } else {
+                ptr::null_mut()
+            };
+            // SAFETY: `p` is NULL or a writable slot.
+            let s = Status(unsafe { api.fmi3GetFMUState(c, p) });
+            if s == Status::OK {
+                r.remember(state);
+            }
+            s
+        }
+        Call::SetFmuState(arg) => {
+            let state = r.state(arg);
+            // SAFETY: the FMU never dereferences a state it did not hand out.
+            let s = Status(unsafe { api.fmi3SetFMUState(c, state) });
+            if s == Status::OK {
+                r.resync_time();
+            }
+            s
+        }
+        Call::FreeFmuState(slot) => {
+            let mut state = slot.as_ref().map_or(ptr::null_mut(), |s| r.state(s));
+            let before = state;
+            let p = if slot.is_some() {
+                &mut state as *mut h::fmi3FMUState
+            } else {
+                ptr::null_mut()
+            };
+            // SAFETY: `p` is NULL or a writable slot.
+            let s = Status(unsafe { api.fmi3FreeFMUState(c, p) });
+            if s == Status::OK {
+                r.forget(before);
+            }
+            s
+        }
+        Call::SerializedFmuStateSize(arg, size_ptr) => {
+            let mut size = 0usize;
+            // SAFETY: NULL or a writable slot.
+            Status(unsafe { api.fmi3SerializedFMUStateSize(c, r.state(arg), or_null(*size_ptr, &mut size)) })
+        }
+        Call::SerializeFmuState(arg, buffer_ptr, delta) => {
+            let state = r.state(arg);
+            let mut size = 0usize;
+            // SAFETY: a writable slot.
+            unsafe { api.fmi3SerializedFMUStateSize(c, state, &mut size) };
+            let mut buffer = vec![0u8; size + 8];
+            // Never claim more bytes than the buffer has.
+            let claimed = (size as i64).saturating_add(*delta).clamp(0, buffer.len() as i64) as usize;
+            // SAFETY: NULL or at least `claimed` writable bytes.
+            let s = Status(unsafe {
+                api.fmi3SerializeFMUState(c, state, or_null(*buffer_ptr, buffer.as_mut_ptr()), claimed)
+            });
+            if s == Status::OK && *buffer_ptr == Ptr::Valid && claimed >= size && size > 0 {
+                r.serialized = buffer[..size].to_vec();
+            }
+            s
+        }
+        Call::DeserializeFmuState(bytes, buffer_ptr, slot) => {
+            let data = r.bytes(bytes);
+            let mut state = slot.as_ref().map_or(ptr::null_mut(), |s| r.state(s));
+            let p = if slot.is_some() {
+                &mut state as *mut h::fmi3FMUState
+            } else {
+                ptr::null_mut()
+            };
+            let b = if *buffer_ptr == Ptr::Valid {
+                data.as_ptr()
+            } else {
+                ptr::null()
+            };
+            // SAFETY: `b` is NULL or holds data.len() bytes; `p` is NULL or a writable slot.
+            let s = Status(unsafe { api.fmi3DeserializeFMUState(c, b, data.len(), p) });
+            if s == Status::OK {
+                r.remember(state);
+            }
+            s
+        }
+        Call::DeserializeAndSet(bytes) => {
+            let data = r.bytes(bytes);
+            let mut state: h::fmi3FMUState = ptr::null_mut();
+            // SAFETY: `data` holds data.len() bytes; a writable slot.
+            let s = Status(unsafe { api.fmi3DeserializeFMUState(c, data.as_ptr(), data.len(), &mut state) });
+            r.check_log(&what, s)?;
+            prop_assert!(s.is_defined(), "{what}: {s:?}");
+            if s != Status::OK {
+                return Ok(());
+            }
+            r.remember(state);
+            // SAFETY: a state the FMU just handed out.
+            let s = Status(unsafe { api.fmi3SetFMUState(c, state) });
+            if s == Status::OK {
+                r.resync_time();
+            }
+            s
+        }
+        Call::DoStep {
+            t,
+            h,
+            no_set_prior,
+            outputs,
+        } => {
+            let now = r.time();
+            let t = match t {
+                TimeArg::Current => now,
+                TimeArg::Offset(d) => now + d,
+                TimeArg::Raw(x) => *x,
+            };
+            let (mut event, mut terminate, mut early) = (UNWRITTEN, UNWRITTEN, UNWRITTEN);
+            let mut last = f64::NAN;
+            let flag = |i: usize, b: &mut u8| or_null(outputs[i], b as *mut u8) as *mut bool;
+            // SAFETY: each out-pointer is NULL or a writable slot (the flags are bytes a C
+            // `bool` is written into).
+            let s = Status(unsafe {
+                api.fmi3DoStep(
+                    c,
+                    t,
+                    *h,
+                    *no_set_prior,
+                    flag(0, &mut event),
+                    flag(1, &mut terminate),
+                    flag(2, &mut early),
+                    or_null(outputs[3], &mut last),
+                )
+            });
+            if !c.is_null() && outputs.iter().all(|&p| p == Ptr::Valid) {
+                prop_assert_eq!(
+                    (event, terminate, early),
+                    (0, 0, 0),
+                    "{}: the flags after {:?}",
+                    what,
+                    s
+                );
+                prop_assert!(last.is_finite(), "{what}: lastSuccessfulTime = {last} after {s:?}");
+            }
+            if s == Status::OK {
+                r.set_time(t + h);
+                if outputs[3] == Ptr::Valid {
+                    prop_assert_eq!(last, t + h, "{}: lastSuccessfulTime", what);
+                }
+            }
+            s
+        }
+        Call::Unsupported(i) => {
+            let missing: Vec<Function3> = Function3::ALL
+                .into_iter()
+                .filter(|f| f.missing_capability().is_some())
+                .collect();
+            let f = missing[i % missing.len()];
+            // SAFETY: `c` is NULL or the live instance of this FMU.
+            let s = Status(unsafe { f.raw(r.fmu, c, i % 2) });
+            prop_assert_eq!(s, Status::ERROR, "{}: {}", what, f.name());
+            s
+        }
+        Call::Fmi2Function(i) => return fmi2_call(r, *i, &what),
+        Call::Restart(state) => {
+            // The FMI 3.0 state probe that checks the restart reads the FMU's error lines
+            // (Terminated and Error allow the same calls): switch them back on, and
+            // without a logger restart into Step Mode instead.
+            if let Some(inst) = r.current.as_ref() {
+                inst.set_debug_logging(true, &["logStatusError"]);
+            }
+            let probe_blind = !r.capturing && matches!(state, State::Terminated | State::Error);
+            return r.restart(&what, if probe_blind { State::StepComplete } else { *state });
+        }
+    };
+    let special =
+        matches!(call, Call::DeserializeAndSet(BytesArg::Mutated { .. })).then_some("DeserializeAndSet(Mutated)");
+    count(&format!("{call:?}"), special, status);
+    let booleans: Vec<i32> = booleans[..booleans_to_check].iter().map(|&b| i32::from(b)).collect();
+    r.check_call(&what, status, instance_free, &float64[..reals_to_check], &booleans)
+}
+
+/// nValues other than nValueReferences is refused (for these scalar variables).
+fn check_n_values(what: &str, status: Status, n: usize, n_values: usize) -> Result<(), TestCaseError> {
+    if n != n_values {
+        prop_assert_eq!(
+            status,
+            Status::ERROR,
+            "{}: nValues = {} for {} references",
+            what,
+            n_values,
+            n
+        );
+    }
+    Ok(())
+}
+
+/// The variable `time` read with OK is the master's time (which follows the FMU's clock).
+fn check_time(what: &str, time: f64, master: f64) -> Result<(), TestCaseError> {
+    prop_assert_eq!(
+        time.to_bits(),
+        master.to_bits(),
+        "{}: time = {} but the master is at {}",
+        what,
+        time,
+        master
+    );
+    Ok(())
+}
+
+/// A getter or setter of a type without variables, raw; the value array (NULL if `p`
+/// says so) holds BUFFER elements.
+fn absent(
+    api: &h::Fmi3Binding,
+    f: Function3,
+    c: h::fmi3Instance,
+    vr: *const u32,
+    n: usize,
+    p: Ptr,
+    n_values: usize,
+) -> Status {
+    let mut bytes = [0u64; BUFFER];
+    let mut sizes = [0usize; BUFFER];
+    let mut binary: [h::fmi3Binary; BUFFER] = [ptr::null(); BUFFER];
+    let v = or_null(p, bytes.as_mut_ptr());
+    let (s, b) = (sizes.as_mut_ptr(), or_null(p, binary.as_mut_ptr()));
+    use Function3 as F;
+    // SAFETY: the value buffer is NULL or holds BUFFER 8-byte elements, enough for
+    // max(n, nValues) elements of any of these types; `vr` as for the typed calls.
+    Status(unsafe {
+        match f {
+            F::GetFloat32 => api.fmi3GetFloat32(c, vr, n, v as *mut f32, n_values),
+            F::GetInt8 => api.fmi3GetInt8(c, vr, n, v as *mut i8, n_values),
+            F::GetUInt8 => api.fmi3GetUInt8(c, vr, n, v as *mut u8, n_values),
+            F::GetInt16 => api.fmi3GetInt16(c, vr, n, v as *mut i16, n_values),
+            F::GetUInt16 => api.fmi3GetUInt16(c, vr, n, v as *mut u16, n_values),
+            F::GetUInt32 => api.fmi3GetUInt32(c, vr, n, v as *mut u32, n_values),
+            F::GetInt64 => api.fmi3GetInt64(c, vr, n, v as *mut i64, n_values),
+            F::GetUInt64 => api.fmi3GetUInt64(c, vr, n, v, n_values),
+            F::GetBinary => api.fmi3GetBinary(c, vr, n, s, b, n_values),
+            F::SetFloat32 => api.fmi3SetFloat32(c, vr, n, v as *const f32, n_values),
+            F::SetInt8 => api.fmi3SetInt8(c, vr, n, v as *const i8, n_values),
+            F::SetUInt8 => api.fmi3SetUInt8(c, vr, n, v as *const u8, n_values),
+            F::SetInt16 => api.fmi3SetInt16(c, vr, n, v as *const i16, n_values),
+            F::SetUInt16 => api.fmi3SetUInt16(c, vr, n, v as *const u16, n_values),
+            F::SetUInt32 => api.fmi3SetUInt32(c, vr, n, v as *const u32, n_values),
+            F::SetInt64 => api.fmi3SetInt64(c, vr, n, v as *const i64, n_values),
+            F::SetUInt64 => api.fmi3SetUInt64(c, vr, n, v, n_values),
+            F::SetBinary => api.fmi3SetBinary(c, vr, n, s, b as *const h::fmi3Binary, n_values),
+            other => unreachable!("{other:?} has variables"),
+        }
+    })
+}
+
+fn instantiate(r: &mut Runner<Fmu3>, args: &InstantiateArgs) -> Result<(), TestCaseError> {
+    let token = match args.token {
+        TokenArg::Valid => Some(r.fmu.md.guid.clone()),
+        TokenArg::OtherFmu => Some(r.other.md.guid.clone()),
+        TokenArg::Fmi2Guid => Some(r.fmu.fmi2_view().guid().to_string()),
+        TokenArg::Wrong => Some("{not-the-token}".to_string()),
+        TokenArg::Empty => Some(String::new()),
+        TokenArg::Null => None,
+    };
+    let resource = args.resource.map(|kind| match kind {
+        0 => "::::".to_string(),
+        1 => r.fmu.resource_path(),
+        2 => "http://example.com/x".to_string(),
+        3 => r.fmu.resources_dir().to_string_lossy().into_owned(),
+        4 => file_uri(&r.fmu.resources_dir(), 3),
+        _ => "/no/such/dir/".to_string(),
+    });
+    let mut options = r.fmu.options("");
+    options.name = args.name.map(str::to_string);
+    options.token = token;
+    options.resource_path = resource;
+    options.callbacks = args.callbacks;
+    options.logging_on = args.logging_on;
+    options.event_mode_used = args.event_mode_used;
+    options.early_return_allowed = args.early_return_allowed;
+    options.required_intermediate = args.required_intermediate.iter().map(|v| r.vr(v)).collect();
+    let must_fail = !matches!(args.token, TokenArg::Valid) || args.event_mode_used || args.name.is_none();
+    match r.fmu.instantiate_with(&options) {
+        Ok(inst) => {
+            prop_assert!(!must_fail, "{}: instantiated with {args:?}", r.fmu.model_identifier);
+            // Frees the previous instance.
+            let errors_logged = args.callbacks == Callbacks::Capture;
+            r.replace(inst, errors_logged, errors_logged && args.logging_on);
+            Ok(())
+        }
+        Err(log) => {
+            prop_assert!(must_fail, "{}: refused {args:?}: {log:?}", r.fmu.model_identifier);
+            for record in &log {
+                prop_assert!(DECLARED_CATEGORIES.contains(&record.category.as_str()), "{record:?}");
+            }
+            if args.callbacks == Callbacks::Capture {
+                prop_assert!(
+                    log.iter().any(|record| record.status == Status::ERROR),
+                    "{}: NULL from fmi3InstantiateCoSimulation({args:?}) without an error line",
+                    r.fmu.model_identifier
+                );
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Model Exchange and Scheduled Execution: NULL, with an error line when there is a logger.
+fn instantiate_other(r: &mut Runner<Fmu3>, scheduled: bool, logger: bool) -> Result<(), TestCaseError> {
+    let fmu = r.fmu;
+    let sink = LogSink::new();
+    let environment = logger3::instance_environment(&sink);
+    let log_message = if logger { logger3::capture_log_message() } else { None };
+    let (name, token) = (c"other", CString::new(fmu.md.guid.as_str()).expect("no NUL"));
+    // SAFETY: valid strings and callbacks; a refused call keeps nothing.
+    let instance = unsafe {
+        if scheduled {
+            fmu.api.fmi3InstantiateScheduledExecution(
+                name.as_ptr(),
+                token.as_ptr(),
+                ptr::null(),
+                false,
+                true,
+                environment,
+                log_message,
+                None,
+                None,
+                None,
+            )
+        } else {
+            fmu.api.fmi3InstantiateModelExchange(
+                name.as_ptr(),
+                token.as_ptr(),
+                ptr::null(),
+                false,
+                true,
+                environment,
+                log_message,
+            )
+        }
+    };
+    prop_assert!(
+        instance.is_null(),
+        "{}: an instance of another interface",
+        fmu.model_identifier
+    );
+    if logger {
+        prop_assert!(
+            sink.records().iter().any(|record| record.status == Status::ERROR),
+            "no error line"
+        );
+    }
+    count("InstantiateOther", None, Status::ERROR);
+    r.check_log("InstantiateOther", Status::OK)
+}
+
+/// An FMI 2.0 function of the same library with the current FMI 3.0 handle: refused
+/// (there is no FMI 2.0 instance to log for), and FreeInstance ignores it.
+fn fmi2_call(r: &mut Runner<Fmu3>, i: usize, what: &str) -> Result<(), TestCaseError> {
+    let api = &r.fmu.fmi2_view().api;
+    let c = r.c();
+    let vr = [r.fmu.md.variables[1].value_reference];
+    let mut value = [0.0f64];
+    let mut state: *mut std::ffi::c_void = ptr::null_mut();
+    // SAFETY: `c` is NULL or a live FMI 3.0 handle, which the FMI 2.0 functions must refuse
+    // by its magic number before using it; every array and slot is valid.
+    let status = unsafe {
+        match i % 8 {
+            0 => api.fmi2EnterInitializationMode(c),
+            1 => api.fmi2DoStep(c, r.time(), STEP, 1),
+            2 => api.fmi2GetReal(c, vr.as_ptr(), 1, value.as_mut_ptr()),
+            3 => api.fmi2SetReal(c, vr.as_ptr(), 1, value.as_ptr()),
+            4 => api.fmi2Terminate(c),
+            5 => api.fmi2Reset(c),
+            6 => api.fmi2GetFMUstate(c, &mut state),
+            _ => {
+                api.fmi2FreeInstance(c);
+                h::fmi3Status_fmi3Error
+            }
+        }
+    };
+    prop_assert_eq!(Status(status), Status::ERROR, "{}", what);
+    prop_assert!(state.is_null(), "{what}: an FMU state for a foreign handle");
+    count("Fmi2Function", None, Status(status));
+    r.check_log(what, Status::OK)
+}
+
+fn run_calls(sequence: &Sequence<Call>) -> Result<(), TestCaseError> {
+    let mut r = Runner::<Fmu3>::start(sequence);
+    for call in &sequence.calls {
+        run(&mut r, call)?;
+    }
+    r.finish()
+}
+
+proptest! {
+    #![proptest_config(config::<Fmu3>())]
+
+    /// Random call sequences through the FMI 3.0 C ABI of both FMUs.
+    #[test]
+    fn fuzz_random_fmi3_call_sequences(sequence in sequence(call())) {
+        run_sequence::<Fmu3, _>(&sequence, run_calls)?;
+    }
+}
+
+/// How deep the FMI 3.0 fuzzing reaches: every (call, status) pair and how often it
+/// occurred. `cargo test --release -p abi-conformance --test fuzz3 -- --ignored --nocapture`.
+#[test]
+#[ignore = "a report, not a check"]
+fn fuzz3_coverage_report() {
+    coverage_report::<Fmu3, _>(sequence(call()), |s| run_sequence::<Fmu3, _>(&s, run_calls));
+}
