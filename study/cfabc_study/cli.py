@@ -1,5 +1,5 @@
 """Command line: ``python -m cfabc_study paper`` (the study), ``run`` (one run), ``strategies``,
-``sweep`` and ``suite`` (the scenario suite for any controller FMU)."""
+``sweep``, ``suite`` (the scenario suite for any controller FMU) and ``sensitivity``."""
 
 from __future__ import annotations
 
@@ -121,6 +121,12 @@ def build_parser() -> OneLineParser:
     su = sub.add_parser("suite", help="every scenario of scenarios/ with passive, CBC, CFABC, CFABC+LESO and any "
                         "controller FMU that speaks the interface; report.md, tables and figures")
     suite.add_arguments(su)
+
+    from . import sensitivity
+
+    se = sub.add_parser("sensitivity", help="Morris and Sobol' sensitivity of CFABC's advantage to the reconstructed "
+                        "parameters, on dask.distributed; docs/sensitivity.md")
+    sensitivity.add_arguments(se)
     return p
 
 
@@ -234,6 +240,11 @@ def main(argv: list[str] | None = None) -> int:
 
             args.command_line = f"python -m cfabc_study {' '.join(shlex.quote(a) for a in (argv or sys.argv[1:]))}"
             return suite.execute(args)
+        if args.command == "sensitivity":
+            from . import sensitivity
+
+            args.command_line = f"python -m cfabc_study {' '.join(shlex.quote(a) for a in (argv or sys.argv[1:]))}"
+            return sensitivity.execute(args)
         return {"paper": cmd_paper, "run": cmd_run, "strategies": cmd_strategies}[args.command](args)
     except StudyError as exc:
         print(f"{PROG}: error: {' '.join(str(exc).split())}", file=sys.stderr)

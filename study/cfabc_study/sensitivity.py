@@ -460,6 +460,26 @@ class PhaseLog:
     computed: int
     failed: int
     wall_seconds: float
+    #: a hash of the phase's distinct runs: the same phase again has the same signature
+    signature: str = ""
+
+
+def add_history(logs: Sequence[PhaseLog], previous: dict[str, Any]) -> tuple[list[dict], dict]:
+    """The phase logs with the wall time it took to compute each phase's runs, summed over
+    every invocation that computed some of them (a resumed study), and the updated history
+    (signature -> computed runs, wall seconds, invocations) kept in the run log."""
+    history = dict(previous.get("history", {}))
+    phases = []
+    for log in logs:
+        h = dict(history.get(log.signature, {"computed": 0, "compute_wall_seconds": 0.0, "invocations": 0}))
+        if log.computed:
+            h = {"computed": h["computed"] + log.computed,
+                 "compute_wall_seconds": h["compute_wall_seconds"] + log.wall_seconds,
+                 "invocations": h["invocations"] + 1}
+        history[log.signature] = h
+        phases.append({**vars(log), **{k: h[k] for k in ("compute_wall_seconds", "invocations")},
+                       "computed_total": h["computed"]})
+    return phases, history
 
 
 def execute_phase(client, study: Study, name: str, planned: list[Planned], show_progress: bool
@@ -487,7 +507,8 @@ def execute_phase(client, study: Study, name: str, planned: list[Planned], show_
         result = done.get(p.run.key) or fresh[p.run.key]
         table.append({**p.row(), **result, "cached": p.run.key in done})
     failed = sum(1 for r in rows if r.get("error"))
-    log = PhaseLog(name, len(planned), len(unique), len(done), len(todo), failed, wall)
+    signature = hashlib.sha256("".join(sorted(unique)).encode()).hexdigest()[:16]
+    log = PhaseLog(name, len(planned), len(unique), len(done), len(todo), failed, wall, signature)
     if todo:
         print(f"{PROG}: {name}: {len(todo)} runs in {wall:.1f} s ({len(todo) / wall:.2f} runs/s), "
               f"{failed} failed", flush=True)
@@ -645,13 +666,20 @@ def run(args: argparse.Namespace) -> int:
         rows += extra
         logs.append(log)
     table = pd.DataFrame(rows)
+    log_path = study.out / sensitivity_report.LOG
+    try:
+        previous = json.loads(log_path.read_text()) if log_path.is_file() else {}
+    except ValueError:  # a damaged log only loses the wall times of earlier invocations
+        previous = {}
+    phases, history = add_history(logs, previous)
     meta = {
         "command": command, "factors": list(study.factors), "trajectories": study.trajectories,
-        "samples": study.samples, "sobol_factors": list(selected), "seeds": list(study.seeds),
-        "pareto_scales": list(study.pareto_scales), "design_seed": study.design_seed,
+        "samples": study.samples, "sobol_factors_max": study.sobol_factors, "sobol_factors": list(selected),
+        "seeds": list(study.seeds), "pareto_scales": list(study.pareto_scales), "design_seed": study.design_seed,
         "duration": study.settings.duration, "step": study.settings.step, "fmu_digest": study.fmu_digest,
+        "nominal": study.rec.nominal,
         "cluster": args.scheduler or f"LocalCluster({args.workers or sweep.default_workers()} workers)",
-        "phases": [vars(log) for log in logs],
+        "phases": phases, "history": history,
     }
     paths = sensitivity_report.write_all(table, meta, study.out, study.docs)
     failed = int((table["error"].fillna("") != "").sum())
