@@ -19,6 +19,10 @@
 //! limit per sequence (default 10000, then the process aborts and the sequence is
 //! printed); `FUZZ_MAX_SHRINK_ITERS` bounds shrinking (default 256); `FUZZ_SEED` the seed
 //! (default fixed); `FUZZ_MUTATED_STATES=0` leaves out mutated serialized states.
+//! `FUZZ_FORK=0` runs the cases in the test process instead of a forked child: under QEMU
+//! user mode the child cannot be started (without binfmt_misc the kernel cannot exec the
+//! AArch64 test binary). An abort or a hang (the watchdog aborts) then ends the whole run
+//! instead of one case, which still fails it.
 
 use crate::logger::stray_records;
 use crate::master::{AnyFmu, AnyInstance, FmuState, State, Version};
@@ -631,11 +635,17 @@ pub fn seed() -> RngSeed {
 /// for a build within its time limit.
 pub fn config<F: AnyFmu>() -> Config {
     F::both();
+    // A non-zero timeout is what makes proptest fork.
+    let fork = std::env::var("FUZZ_FORK").map_or(true, |v| v != "0");
     Config {
         rng_seed: seed(),
         cases: env_number("FUZZ_CASES", 300),
         // The watchdog aborts first and says why; this is the backstop.
-        timeout: env_number("FUZZ_TIMEOUT_MS", 10_000) + 10_000,
+        timeout: if fork {
+            env_number("FUZZ_TIMEOUT_MS", 10_000) + 10_000
+        } else {
+            0
+        },
         max_shrink_iters: env_number("FUZZ_MAX_SHRINK_ITERS", 256),
         max_shrink_time: 300_000,
         failure_persistence: None,
