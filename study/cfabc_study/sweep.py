@@ -574,9 +574,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="one gain set, e.g. heave.cbcK1=6,heave.cbcKb1=12; repeat for several (a design factor)")
     p.add_argument("--set", dest="fixed", type=_assignment, action="append", default=[], metavar="NAME=VALUE",
                    help="a parameter held fixed in every run (plant:NAME or controller:NAME if both have it)")
+    p.add_argument("--out", type=Path, default=root / "results" / "sweep", help="output folder (default: %(default)s)")
+    add_run_arguments(p)
+    p.add_argument("--plot-metric", choices=tuple(METRICS), default="rms_az",
+                   help="metric of the heat map (default: %(default)s)")
+
+
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of every command that runs cosim-run as tasks on a dask cluster: the run
+    length, the cluster, the FMUs and the runner (checked by ``run_settings``)."""
+    root = repo_root()
     p.add_argument("--duration", type=positive, default=20.0, help="simulated s per run (default: 20)")
     p.add_argument("--step", type=positive, default=1e-3, help="communication step in s (default: 0.001)")
-    p.add_argument("--out", type=Path, default=root / "results" / "sweep", help="output folder (default: %(default)s)")
     p.add_argument("--workers", type=positive_int, default=None,
                    help=f"LocalCluster worker processes (default: one per core, here {default_workers()})")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -588,8 +597,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the cosim-run binary (default: target/release/cosim-run, built if missing)")
     p.add_argument("--no-build", action="store_true", help="never build the runner; fail if it is missing")
     p.add_argument("--timeout", type=positive, default=600.0, help="per-run limit in s (default: 600)")
-    p.add_argument("--plot-metric", choices=tuple(METRICS), default="rms_az",
-                   help="metric of the heat map (default: %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -611,31 +618,42 @@ class Plan:
     out: Path
 
 
-def plan_from_args(args: argparse.Namespace) -> Plan:
-    """Checks everything that can be checked before a cluster starts."""
-    if args.design == "grid" and args.samples is not None:
-        raise SweepError("--samples applies to --design montecarlo only")
+def fmu_pair(args: argparse.Namespace) -> tuple[Path, Path]:
+    """Checks the options of ``add_run_arguments`` that need no file; returns the paths of
+    the plant and the controller FMU (not yet checked)."""
     if args.scheduler is not None and args.workers is not None:
         raise SweepError("--workers applies to the local cluster only, not with --scheduler")
     steps = round(args.duration / args.step)
     if steps < 1 or abs(steps * args.step - args.duration) > 1e-9 * args.duration:
         raise SweepError(f"--duration {args.duration:g} is not a multiple of --step {args.step:g}")
     folder = fmu_dir(args.dist, args.fmi)
-    plant = folder / PLANT_FMU
-    controller = folder / CONTROLLER_FMU
+    return folder / PLANT_FMU, folder / CONTROLLER_FMU
+
+
+def run_settings(args: argparse.Namespace, plant: Path, controller: Path,
+                 fixed: Sequence[tuple[str, str]] = ()) -> RunSettings:
+    """The settings of every task, once the runner is found (or built)."""
+    runner = find_runner(args.runner, build=not args.no_build)
+    return RunSettings(str(runner.resolve()), str(plant.resolve()), str(controller.resolve()),
+                       args.duration, args.step, tuple(fixed), args.timeout)
+
+
+def plan_from_args(args: argparse.Namespace) -> Plan:
+    """Checks everything that can be checked before a cluster starts."""
+    if args.design == "grid" and args.samples is not None:
+        raise SweepError("--samples applies to --design montecarlo only")
+    plant, controller = fmu_pair(args)
     plant_names, controller_names = fmu_variable_names(plant), fmu_variable_names(controller)
     check_names([n for n, _ in args.fixed], plant_names, controller_names, "--set")
     gain_sets = tuple(args.gains) if args.gains else ((),)
     for gains in gain_sets:
         check_names([n for n, _ in gains], plant_names, controller_names, "--gains")
-    runner = find_runner(args.runner, build=not args.no_build)
+    settings = run_settings(args, plant, controller, args.fixed)
     factors = Factors(args.load_ratios, args.road_classes, args.speeds, args.seeds, args.modes, gain_sets)
     if args.design == "grid":
         scenarios = grid_design(factors)
     else:
         scenarios = montecarlo_design(factors, args.samples or 32, args.design_seed)
-    settings = RunSettings(str(runner.resolve()), str(plant.resolve()), str(controller.resolve()),
-                           args.duration, args.step, tuple(args.fixed), args.timeout)
     return Plan(scenarios, settings, factors, args.design, args.out)
 
 
@@ -691,16 +709,17 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def execute(args: argparse.Namespace) -> int:
-    """``run`` with its errors as one line on stderr: the entry point for a ``sweep``
-    subcommand (``add_arguments(subparser)``, then ``return execute(args)``)."""
+def execute(args: argparse.Namespace, command=None, prog: str = PROG) -> int:
+    """``command(args)`` (default: the sweep's ``run``) with its errors as one line on stderr:
+    the entry point for a ``sweep`` subcommand (``add_arguments(subparser)``, then
+    ``return execute(args)``) and for other commands built on these pieces."""
     try:
-        return run(args)
+        return (command or run)(args)
     except SweepError as exc:
-        print(f"{PROG}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
 
 
