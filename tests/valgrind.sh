@@ -1,17 +1,19 @@
 #!/usr/bin/env bash
-# Leak check of both packaged FMUs (issue 5, item 6): runs 1,000 instantiate /
-# initialize / step / free cycles of each FMU through its C ABI under valgrind and
+# Leak check of both packaged FMUs (issue 5, item 6; issue 10, item 5): runs 1,000
+# instantiate / initialize / step / free cycles of each FMU through its FMI 2.0 C ABI
+# (dist/*.fmu) and 1,000 through its FMI 3.0 C ABI (dist/fmi3/*.fmu) under valgrind and
 # fails unless valgrind reports 0 bytes definitely and 0 bytes indirectly lost (and no
 # memory error).
 #
-#   tests/valgrind.sh [cycles] [steps per cycle]     (defaults 1000 and 10)
+#   tests/valgrind.sh [cycles] [steps per cycle] [2|3|all]   (defaults 1000, 10, all)
 #
-# Builds dist/*.fmu (cargo run --release -p packaging) and the workload
+# Builds dist/ (cargo run --release -p packaging) and the workload
 # (tests/abi-conformance/examples/fmu_cycles.rs) first. Needs valgrind.
 set -euo pipefail
 
 cycles="${1:-1000}"
 steps="${2:-10}"
+versions="${3:-all}"
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
@@ -25,7 +27,7 @@ binary="$target_dir/release/examples/fmu_cycles"
 log="$(mktemp -t valgrind-fmu-XXXXXX.log)"
 trap 'rm -f "$log"' EXIT
 
-echo "valgrind: $cycles cycles of $steps steps per FMU ($binary)"
+echo "valgrind: $cycles cycles of $steps steps per FMU and FMI version ($versions) ($binary)"
 status=0
 # The FMU libraries are unpacked once and stay loaded (never dlclose'd): their memory is
 # "still reachable", which is not a leak and is not checked.
@@ -35,7 +37,7 @@ ABI_CONFORMANCE_NO_BUILD=1 valgrind \
     --errors-for-leak-kinds=definite,indirect \
     --error-exitcode=1 \
     --log-file="$log" \
-    "$binary" "$cycles" "$steps" || status=$?
+    "$binary" "$cycles" "$steps" "$versions" || status=$?
 
 sed -n '/HEAP SUMMARY/,$p' "$log"
 

@@ -1,12 +1,15 @@
-//! Test harness for the packaged FMUs' C ABI: finds and unpacks `dist/*.fmu` (building
-//! it first if needed), dlopens the shared library with libloading, binds the 34 FMI 2.0
-//! Co-Simulation functions with the header-exact types of fmi-sys, and drives instances
-//! as a master would, with a logger that records every message.
+//! Test harness for the packaged FMUs' C ABI, FMI 2.0 and FMI 3.0: finds and unpacks
+//! `dist/*.fmu` and `dist/fmi3/*.fmu` (building them first if needed), dlopens the shared
+//! library with libloading, binds the 34 FMI 2.0 Co-Simulation functions or the 75 FMI 3.0
+//! functions with the header-exact types of fmi-sys, and drives instances as a master
+//! would, with a logger that records every message. [`AnyFmu`] and [`AnyInstance`] are
+//! what both versions have, so that each check is written once for both.
 //!
-//! The tests live in `tests/`: `misuse.rs` (every misuse a master can commit),
-//! `fuzz.rs` (random call sequences) and `memory_threads.rs` (determinism across threads,
-//! serialization, FMU states and reset). `examples/fmu_cycles.rs` is the workload of
-//! `tests/valgrind.sh`.
+//! The tests live in `tests/`: `misuse.rs` / `misuse3.rs` (every misuse a master can
+//! commit; the shared cases are [`misuse_cases`]), `fuzz.rs` / `fuzz3.rs` (random call
+//! sequences; shared: [`fuzzing`]) and `memory_threads.rs` / `memory_threads3.rs`
+//! (determinism across threads, serialization, FMU states and reset; shared:
+//! [`coupled`]). `examples/fmu_cycles.rs` is the workload of `tests/valgrind.sh`.
 
 pub mod checks;
 pub mod coupled;
