@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter, NullFormatter
 
 from . import names as N
 from . import sensitivity_analysis as sa
@@ -132,6 +133,20 @@ def plot_sobol(indices: dict[str, pd.DataFrame], path: Path) -> Path:
     return path
 
 
+def _factor_axis(ax, f: Factor) -> None:
+    """The factor's whole range on x, log-scaled if it was sampled so, ticks as plain numbers."""
+    lo, hi = f.lo * f.scale, f.hi * f.scale
+    pad = (hi / lo) ** 0.03 if f.log else None
+    if f.log:
+        ax.set_xscale("log")
+        ax.set_xlim(lo / pad, hi * pad)
+        ax.set_xticks(np.geomspace(lo, hi, 4))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    else:
+        ax.set_xlim(lo - 0.03 * (hi - lo), hi + 0.03 * (hi - lo))
+
+
 def plot_scatter(pts: pd.DataFrame, names: list[str], path: Path) -> Path:
     sub = pts[pts["phase"] == "sobol"]
     names = names or sa.phase_factors(pts, "sobol")
@@ -147,16 +162,15 @@ def plot_scatter(pts: pd.DataFrame, names: list[str], path: Path) -> Path:
                            label=f"vs {BASE_LABEL[b]}")
             ax.axhline(PAPER_REDUCTION[c], color="C3", linestyle="--", linewidth=1.0, label="paper")
             ax.axhline(0.0, color="black", linewidth=0.6)
-            if f.log:
-                ax.set_xscale("log")
+            _factor_axis(ax, f)
             ax.grid(True, alpha=0.3)
             if i == len(N.CHANNELS) - 1:
                 ax.set_xlabel(f"{f.label} ({f.shown_unit or f.unit})", fontsize="small")
             if j == 0:
                 ax.set_ylabel(f"{CH[c]} reduction (%)")
     axes[0, 0].legend(fontsize="x-small")
-    fig.suptitle(f"CFABC's reductions against the top factors ({len(sub)} Sobol' points, "
-                 "the other factors at the reconstruction's value)")
+    fig.suptitle(f"CFABC's reductions against the top factors\n({len(sub)} Sobol' points, "
+                 "the other factors at the reconstruction's value; dashed: the paper)")
     fig.savefig(path, dpi=DPI)
     return path
 
@@ -174,11 +188,11 @@ def plot_mechanism(pts: pd.DataFrame, path: Path) -> Path:
         ax.axhline(PAPER_REDUCTION[c], color="C3", linestyle="--", linewidth=1.0, label="paper")
         ax.axhline(0.0, color="black", linewidth=0.6)
         ax.axvline(0.0, color="black", linewidth=0.6)
-        ax.set_xlabel("CBC's minus CFABC's time in the hardening region (% of station-time)")
         ax.set_ylabel(f"{CH[c]} reduction vs equal-gain CBC (%)")
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize="x-small")
-    fig.suptitle(f"The paper's mechanism: is CBC pushed where the cubic term adds > {HARDENING_SHARE:.0%} "
+    fig.supxlabel("equal-gain CBC's minus CFABC's time in the hardening region (percentage points of station-time)")
+    fig.suptitle(f"The paper's mechanism: is CBC pushed where the cubic term adds > {100 * HARDENING_SHARE:g} % "
                  "to the spring force, and does CFABC gain more where it is?")
     fig.savefig(path, dpi=DPI)
     return path
@@ -290,82 +304,122 @@ def _strategy_table(runs: pd.DataFrame) -> str:
     return render_markdown(head, rows)
 
 
-def _conclusion(pts: pd.DataFrame, found: dict, closest: pd.Series, rerun: pd.DataFrame, mech: dict,
-                family: pd.DataFrame, sobol: dict, selected: list[str]) -> tuple[list[str], list[str]]:
-    """What the data support and what they do not, read off the numbers with fixed rules."""
-    support, not_support = [], []
+#: the closest point "reproduces" the paper if it is within this distance on seed 1 and on
+#: the mean of the seeds (about twice the seed-to-seed spread of a reduction, docs/results.md)
+REPRODUCED_PP = 5.0
+
+
+def _dominated(front: pd.DataFrame, by: pd.DataFrame) -> int:
+    """How many rows of ``front`` some row of ``by`` beats: no more peak force and no worse
+    comfort, and strictly better in one."""
+    n = 0
+    for _, r in front.iterrows():
+        f, w = r["peak_actuator_force"], r["wk_rms_heave_acc"]
+        better = ((by["peak_actuator_force"] <= f) & (by["wk_rms_heave_acc"] <= w)
+                  & ((by["peak_actuator_force"] < f) | (by["wk_rms_heave_acc"] < w)))
+        n += bool(better.any())
+    return n
+
+
+def _conclusion(found: dict, closest: pd.Series, rerun: pd.DataFrame, mech: dict, family: pd.DataFrame,
+                sobol: dict, selected: list[str]) -> tuple[list[str], list[str], list[str]]:
+    """(facts, supported, not supported), read off the numbers with rules fixed in this code."""
+    facts, support, against = [], [], []
     m = found.get(("morris", "cbc"), {"n": 0})
     n = m["n"]
     if n:
-        lo, hi = 100 * m["reach_all_lo"], 100 * m["reach_all_hi"]
-        reach = (f"CFABC reaches all three of the paper's reductions against equal-gain CBC at {m['reach_all']} "
-                 f"of {n} screened points ({_pct(m['reach_all'], n)}; 95 % interval {lo:.1f}-{hi:.1f} %)")
-        (support if m["reach_all"] / n >= 0.5 else not_support).append(
-            reach + (": the paper's figures are typical of the plausible space." if m["reach_all"] / n >= 0.5 else
-                     ": the paper's figures are not typical of the plausible space, so the reconstruction's "
-                     "shortfall is not an unlucky corner of it."))
-        per = ", ".join(f"{CH[c]} {_pct(m[f'reach_{c}'], n)}" for c in N.CHANNELS)
-        support.append(f"Channel by channel the paper's figure is reached at: {per} of the screened points.")
+        k, hi = m["reach_all"], 100 * m["reach_all_hi"]
+        facts.append("Against equal-gain CBC, CFABC reaches the paper's vertical / pitch / roll figure at "
+                     + " / ".join(_pct(m[f"reach_{c}"], n) for c in N.CHANNELS)
+                     + f" of the {n} screened points, and all three at once at {k} ({_pct(k, n)}).")
+        if k == 0:
+            against.append(f"That a plausible heavy vehicle and tuning give the paper's 19 / 13 / 35 %: no screened "
+                           f"point reaches all three (95 % upper bound {hi:.1f} % of the space).")
+        elif k / n < 0.5:
+            support.append(f"That the paper's figures are reachable: {k} of {n} screened points reach all three.")
+            against.append(f"That they are typical: {_pct(k, n)} of the space (95 % interval "
+                           f"{100 * m['reach_all_lo']:.1f}-{hi:.1f} %) reaches them; the reconstruction's "
+                           "shortfall is the usual outcome, not an unlucky corner.")
+        else:
+            support.append(f"That the paper's figures are typical of the plausible space: {k} of {n} screened "
+                           "points reach all three; the reconstruction's shortfall is its own.")
         ahead = m["ahead_all"] / n
         line = (f"CFABC is ahead of equal-gain CBC on all three accelerations at {_pct(m['ahead_all'], n)} of the "
                 "screened points")
-        (support if ahead >= 0.5 else not_support).append(
-            line + (": that CFABC improves on CBC with the same linear gains is robust to the reconstruction."
-                    if ahead >= 0.5 else ": not even the sign of the advantage is robust to the reconstruction."))
+        if ahead >= 0.9:
+            support.append(f"That CFABC improves on CBC with the same linear gains: {line}.")
+        elif ahead >= 0.5:
+            support.append(f"That CFABC usually improves on CBC with the same linear gains: {line}, "
+                           "but not everywhere.")
+        else:
+            against.append(f"That CFABC improves on CBC with the same linear gains: {line}.")
     m2 = found.get(("morris", "cbc2"), {"n": 0})
     if m2["n"]:
-        ahead2 = m2["ahead_all"] / m2["n"]
-        line = (f"Against CBC at twice the gains, CFABC is ahead on all three at {_pct(m2['ahead_all'], m2['n'])} "
+        line = (f"against CBC at twice the gains CFABC is ahead on all three at {_pct(m2['ahead_all'], m2['n'])} "
                 f"of the screened points and reaches the paper's three figures at {_pct(m2['reach_all'], m2['n'])}")
-        (support if ahead2 >= 0.5 else not_support).append(
-            line + (": the advantage survives a stiffer CBC." if ahead2 >= 0.5 else
-                    ": the advantage depends on which CBC gains one compares with, which the paper does not give."))
-    if np.isfinite(closest.get("distance", np.nan)):
-        d1 = float(closest["distance"])
-        d5 = float(sa.distance(rerun).mean()) if len(rerun) else math.nan
-        text = (f"The closest design point is {d1:.1f} percentage points from the paper on road seed 1 "
-                f"and {d5:.1f} on average over seeds {', '.join(str(s) for s in sorted(rerun['seed']))}")
-        if d1 <= 5.0 and d5 <= 5.0:
-            support.append(text + ": a plausible vehicle and tuning reproduce the paper's numbers.")
+        if m2["ahead_all"] / m2["n"] >= 0.5:
+            support.append(f"That the advantage survives a stiffer CBC: {line}.")
         else:
-            not_support.append(text + ": no sampled vehicle and tuning reproduces the paper's numbers"
-                               + (" (the seed-1 match does not hold on other roads)." if d1 <= 5.0 else "."))
+            against.append(f"That CFABC beats CBC as such: {line}; the advantage depends on the CBC gains compared "
+                           "with, which the paper does not give.")
+    if np.isfinite(closest.get("distance", np.nan)) and len(rerun):
+        d1 = float(closest["distance"])
+        d5 = float(sa.distance(rerun).mean())
+        seeds = ", ".join(str(int(s)) for s in sorted(rerun["seed"]))
+        text = (f"the closest design point is {d1:.1f} percentage points from the paper on road seed 1 and "
+                f"{d5:.1f} on average over seeds {seeds} (reproducing them would mean within {REPRODUCED_PP:g} on both)")
+        if d1 <= REPRODUCED_PP and d5 <= REPRODUCED_PP:
+            support.append(f"That some plausible vehicle and tuning reproduce the paper's numbers: {text}.")
+        else:
+            against.append(f"That some sampled vehicle and tuning reproduce the paper's numbers: {text}"
+                           + ("; its seed-1 match does not carry over to other roads." if d1 <= REPRODUCED_PP else "."))
     if sobol:
         totals = pd.concat([df["ST"] for df in sobol.values()], axis=1).mean(axis=1).sort_values(ascending=False)
         top = ", ".join(f"`{k}` ({v:.2f})" for k, v in totals.head(3).items() if np.isfinite(v))
         if top:
-            support.append(f"Of the factors Morris ranked highest ({', '.join(f'`{s}`' for s in selected)}), the "
-                           f"largest mean total-order Sobol' indices over the six reductions are: {top}.")
+            facts.append(f"Of the factors Morris ranked highest ({', '.join(f'`{s}`' for s in selected)}), the largest "
+                         f"mean total-order Sobol' indices over the six reductions are {top}.")
     more = mech.get("more_cbc", math.nan)
     rho = mech.get("rho_cbc_heave", math.nan)
     if np.isfinite(more):
-        line = (f"Equal-gain CBC spends more time than CFABC in the hardening region at {100 * more:.0f} % of the "
-                f"design points (median {100 * mech['median_cbc']:.1f} % against {100 * mech['median_cfabc']:.1f} % "
-                "of station-time)")
-        if more >= 0.5 and np.isfinite(rho) and rho > 0.3:
-            support.append(line + f", and the vertical reduction grows with that difference (Spearman {rho:.2f}): "
-                           "the paper's mechanism is at work.")
-        elif more >= 0.5:
-            support.append(line + "; the paper's mechanism is there, but the vertical reduction hardly follows it "
-                           f"(Spearman {_num(rho, 2)}), so it is not what sets the size of the advantage.")
+        line = (f"equal-gain CBC spends more time than CFABC where the cubic term adds over "
+                f"{100 * HARDENING_SHARE:g} % at {100 * more:.0f} % of the design points (median {100 * mech['median_cbc']:.1f} "
+                f"% against {100 * mech['median_cfabc']:.1f} % of station-time)")
+        if more >= 0.5:
+            support.append(f"The paper's mechanism (CBC pushed into the hardening region, CFABC not): {line}.")
+            rho_text = f"Spearman {_num(rho, 2)} between that difference and the vertical reduction"
+            (support if np.isfinite(rho) and rho > 0.3 else against).append(
+                f"That the mechanism sets the size of the advantage: {rho_text}."
+                if np.isfinite(rho) and rho > 0.3 else
+                f"That the mechanism sets the size of the advantage: {rho_text}.")
         else:
-            not_support.append(line + ": the paper's mechanism (CBC pushed into the hardening region, CFABC not) "
-                               "is not what the runs show.")
-    if len(family):
-        front = family[family["pareto"]]
-        cbc_front = front[front["strategy"] == "cbc"]
-        cf_front = front[front["strategy"] == "cfabc"]
-        line = (f"On the gain family, {len(cf_front)} CFABC and {len(cbc_front)} CBC gain settings are on the "
-                "Pareto front of comfort against peak actuator force")
-        (support if len(cf_front) >= len(cbc_front) else not_support).append(
-            line + (": for a given actuator, CFABC's tuning buys at least as much comfort as CBC's."
-                    if len(cf_front) >= len(cbc_front) else
-                    ": for a given actuator force CBC with suitable gains rides at least as well; CFABC's edge is "
-                    "ride height at low gains, not comfort per newton."))
-    not_support.append("None of this speaks for the paper's own vehicle and tuning, which are lost: the study "
-                       "bounds what a plausible reconstruction gives, on one road realisation per design point "
-                       "(seed 1) and the reconstruction's equations (equations.md).")
-    return support, not_support
+            against.append(f"The paper's mechanism (CBC pushed into the hardening region, CFABC not): {line}.")
+    cf, cb = family[family["strategy"] == "cfabc"], family[family["strategy"] == "cbc"]
+    if len(cf) and len(cb):
+        beaten = _dominated(cf, cb)
+        beats = _dominated(cb, cf)
+        line = (f"on the gain family {beaten} of {len(cf)} CFABC settings are beaten by a CBC setting (lower "
+                f"Wk-weighted RMS at no more peak force) and {beats} of {len(cb)} CBC settings by a CFABC one")
+        (support if beaten == 0 and beats > 0 else against).append(
+            f"That CFABC buys more comfort per newton of actuator force: {line}.")
+        one = cf[np.isclose(cf["gain_scale"], 1.0)]
+        if len(one):
+            err = float(one["abs_ride_height_error"].iloc[0])
+            holds = cb[cb["abs_ride_height_error"] <= err].sort_values("gain_scale")
+            if len(holds):
+                h = holds.iloc[0]
+                facts.append(f"CFABC at the reconstruction's gains holds the ride height to {err * 1e3:.1f} mm at "
+                             f"{float(one['peak_actuator_force'].iloc[0]) * 1e-3:.0f} kN peak force; CBC needs x"
+                             f"{h['gain_scale']:g} its gains to hold it as well, at {h['peak_actuator_force'] * 1e-3:.0f} "
+                             f"kN and {h['wk_rms_heave_acc']:.3f} m/s2 Wk-weighted RMS (CFABC "
+                             f"{float(one['wk_rms_heave_acc'].iloc[0]):.3f}).")
+            else:
+                facts.append(f"CFABC at the reconstruction's gains holds the ride height to {err * 1e3:.1f} mm; no CBC "
+                             "gain of the family holds it as well.")
+    against.append("Anything about the paper's own vehicle and tuning, which are lost: the study bounds what a "
+                   "plausible reconstruction gives, with the reconstruction's equations (equations.md) and one "
+                   "road realisation per design point (seed 1; the closest point's rerun shows the seed spread).")
+    return facts, support, against
 
 
 def markdown(table: pd.DataFrame, meta: dict[str, Any], root: Path) -> str:
@@ -447,7 +501,7 @@ def markdown(table: pd.DataFrame, meta: dict[str, Any], root: Path) -> str:
         "vertical, pitch and roll body acceleration over the whole run, Wk-weighted RMS vertical acceleration "
         "(ISO 2631-1), ride-height error (mean heave minus reference over the last 5 s), peak applied actuator "
         "force, the fraction of time any channel or actuator saturates, and the **hardening fraction**: the "
-        f"share of station-time in which the cubic spring term adds more than {HARDENING_SHARE:.0%} to the linear "
+        f"share of station-time in which the cubic spring term adds more than {100 * HARDENING_SHARE:g} % to the linear "
         "one, eps ka dy^3 > 0.1 ka dy, i.e. |dy| > sqrt(0.1 / eps) (4.5 cm at eps = 50), over the four "
         "suspensions. Per point: CFABC's reduction against each CBC, 100 (CBC - CFABC) / CBC in percent.",
         "",
@@ -455,7 +509,8 @@ def markdown(table: pd.DataFrame, meta: dict[str, Any], root: Path) -> str:
         "",
         f"![Morris mu* against sigma]({'figures/' + FIGURES['morris']})",
         "",
-        "mu* / sigma (percentage points of reduction per full-range step) of the factors, highest score first "
+        "mu* / sigma of each factor, in percentage points of reduction per factor range (SALib's elementary "
+        "effect: the change over a step of 2/3 of the range, divided by 2/3), highest score first "
         f"(score: largest mu* relative to the top mu* of the same output; Sobol' phase at >= {sa.SELECT_THRESHOLD:g}, "
         f"at most {meta.get('sobol_factors_max', '?')}):",
         "",
@@ -548,9 +603,10 @@ def markdown(table: pd.DataFrame, meta: dict[str, Any], root: Path) -> str:
              for _, r in family.iterrows()]),
         "",
     ]
-    support, not_support = _conclusion(pts, found, closest, rerun_pts, mech, family, sobol, selected)
-    md += ["## Conclusion", "", "What the data support:", ""] + [f"- {s}" for s in support]
-    md += ["", "What they do not support:", ""] + [f"- {s}" for s in not_support] + [""]
+    facts, support, against = _conclusion(found, closest, rerun_pts, mech, family, sobol, selected)
+    md += ["## Conclusion", "", " ".join(facts), "", "What the data support:", ""]
+    md += [f"- {s}" for s in support] or ["- nothing of the above"]
+    md += ["", "What they do not support:", ""] + [f"- {s}" for s in against] + [""]
     return "\n".join(md)
 
 
