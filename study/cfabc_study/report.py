@@ -344,6 +344,9 @@ def results_markdown(result: StudyResult, command: str, figure_dir: str = "figur
         "coupled by equal names in an fmpy master (1 ms, sampled-data Jacobi); the numbers are what the "
         "runs measure, beside the paper's, and are not tuned to match.",
         "",
+        "How far these reductions depend on the numbers the paper does not state, and whether any plausible "
+        "vehicle and tuning reach the paper's, is the sensitivity study's question: [sensitivity.md](sensitivity.md).",
+        "",
         protocol_text(result).replace("\n", "\n\n"),
         "",
         "Metrics: RMS over the whole run (the overload acts from t = 0, so the settling transient is "
