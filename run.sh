@@ -8,7 +8,9 @@ cd "$(dirname "$0")"
 command -v cargo >/dev/null || { echo "run.sh: cargo not found; install Rust from https://rustup.rs" >&2; exit 1; }
 command -v python3 >/dev/null || { echo "run.sh: python3 not found" >&2; exit 1; }
 
-echo "==> building the FMUs (dist/HeavyVehicle7Dof.fmu, dist/CfabcController.fmu)"
+# Without the cross toolchains of the README's Platforms section this builds the host's
+# binaries only and says in one line per platform how to add the others.
+echo "==> building the FMUs (dist/HeavyVehicle7Dof.fmu, dist/CfabcController.fmu, dist/fmi3/)"
 cargo run --release -p packaging
 
 if [ ! -x .venv/bin/python ]; then

@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Every test: formatting, lints, Rust unit and integration tests, the FMUs through fmpy
-# and the study's checks. Needs what run.sh needs plus libclang (fmi-sys runs bindgen in
-# the tests; on Debian: apt-get install libclang-dev).
+# and the study's checks, and the Windows and AArch64 binaries under Wine and QEMU. Needs
+# what run.sh needs plus libclang (fmi-sys runs bindgen in the tests; on Debian:
+# apt-get install libclang-dev) and the cross toolchains of the README's Platforms
+# section (.ci/run installs all of it): packaging runs with --all-platforms, so a missing
+# one stops here with the command that adds it.
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -9,8 +12,12 @@ echo "==> rustfmt"
 cargo fmt --all -- --check
 echo "==> clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
-echo "==> packaging (dist/*.fmu)"
-cargo run --release --locked -p packaging
+# The Windows-only code of the C-ABI harness (LoadLibraryExW) compiles for Windows only.
+echo "==> clippy (x86_64-pc-windows-gnu: abi-conformance)"
+(source tests/platforms/cross-env.sh &&
+    cargo clippy --target x86_64-pc-windows-gnu -p abi-conformance --all-targets --locked -- -D warnings)
+echo "==> packaging (dist/*.fmu, dist/fmi3/*.fmu for every platform)"
+cargo run --release --locked -p packaging -- --all-platforms
 # Before the Rust tests: tests/valgrind.sh repackages dist/, and the Python comparison of
 # the native master's 20 s run needs a CSV newer than the FMUs.
 if command -v valgrind >/dev/null; then
@@ -32,3 +39,9 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps -e study
 echo "==> Python tests"
 .venv/bin/python -m pytest -q tests/python
+
+# Last, so that a platform difference does not hide the results above.
+echo "==> Windows x86_64 binaries under Wine (tests/platforms/windows.sh)"
+tests/platforms/windows.sh --no-package
+echo "==> Linux AArch64 binaries under QEMU (tests/platforms/aarch64.sh)"
+tests/platforms/aarch64.sh --no-package
