@@ -24,13 +24,9 @@ from cfabc_study import sensitivity as S
 from cfabc_study import sensitivity_analysis as sa
 from cfabc_study import sweep
 from conftest import REPO
+# the sweep's tests define what a runner-based command's tests need: one definition
+from test_sweep import FMUS, assert_one_line_error, needs_fmus, needs_runner_or_cargo
 
-DIST = REPO / "dist"
-FMUS = [DIST / "HeavyVehicle7Dof.fmu", DIST / "CfabcController.fmu"]
-needs_fmus = pytest.mark.skipif(not all(p.is_file() for p in FMUS), reason="dist/*.fmu not built")
-RUNNER = REPO / "target" / "release" / "cosim-run"
-needs_runner_or_cargo = pytest.mark.skipif(
-    not RUNNER.is_file() and not (REPO / "runner" / "Cargo.toml").is_file(), reason="no runner and no runner crate")
 PAPER = {"heave": 19.0, "pitch": 13.0, "roll": 35.0}
 CHANNELS = ("heave", "pitch", "roll")
 
@@ -43,14 +39,6 @@ def cli(*args, timeout=900):
     env = dict(os.environ, PYTHONPATH=str(REPO / "study"))
     return subprocess.run([sys.executable, "-m", "cfabc_study", "sensitivity", *args], capture_output=True,
                           text=True, env=env, cwd=REPO, timeout=timeout)
-
-
-def assert_one_line_error(proc, *fragments):
-    assert proc.returncode != 0
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
-    for frag in fragments:
-        assert frag in lines[0], lines[0]
 
 
 @pytest.fixture(scope="module")
