@@ -295,6 +295,18 @@ STRATEGY_METRICS = (
 )
 
 
+def _run_table(runs: pd.DataFrame) -> str:
+    """Every run of a point, seed by seed."""
+    head = ["seed", "strategy"] + [label for _, label, _ in STRATEGY_METRICS]
+    order = {s: i for i, s in enumerate(STRATEGIES)}
+    rows = []
+    for _, r in runs.sort_values(["seed", "strategy"], key=lambda c: c.map(order) if c.name == "strategy" else c
+                                 ).iterrows():
+        rows.append([str(int(r["seed"])), STRATEGIES[r["strategy"]][0]]
+                    + [_num(r[m] * scale, 4) for m, _, scale in STRATEGY_METRICS])
+    return render_markdown(head, rows)
+
+
 def _strategy_table(runs: pd.DataFrame) -> str:
     head = ["strategy"] + [label for _, label, _ in STRATEGY_METRICS]
     rows = []
@@ -585,7 +597,7 @@ def markdown(table: pd.DataFrame, meta: dict[str, Any], root: Path) -> str:
             md += [render_markdown(["seed"] + [f"{CH[c]} vs {BASE_LABEL[b]} [%]" for b in BASELINES
                                                for c in N.CHANNELS] + ["distance [pp]"], rows),
                    "", "Every strategy at that point (mean ± sd over the seeds):", "",
-                   _strategy_table(rerun_runs), ""]
+                   _strategy_table(rerun_runs), "", "And every run:", "", _run_table(rerun_runs), ""]
     else:
         md += ["No design point gave three finite reductions.", ""]
     md += [
