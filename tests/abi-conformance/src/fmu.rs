@@ -4,7 +4,7 @@
 
 use crate::locate::{self, CONTROLLER, PLANT};
 use crate::logger::{callback_functions, Callbacks, LogRecord, LogSink};
-use crate::master::{AnyFmu, AnyInstance, FmuState, Instantiation, State, Version};
+use crate::master::{AnyFmu, AnyInstance, FmuState, Instantiation, RawStateCall, State, Version};
 use crate::md::ModelDescription;
 use crate::status::Status;
 use fmi_sys::fmi2 as h;
@@ -278,6 +278,25 @@ impl AnyFmu for Fmu {
         &self.md
     }
 
+    unsafe fn state_call(&self, c: *mut std::ffi::c_void, call: RawStateCall) -> Status {
+        let api = &self.api;
+        // SAFETY: per the trait's contract.
+        Status(unsafe {
+            match call {
+                RawStateCall::Get(slot) => api.fmi2GetFMUstate(c, slot),
+                RawStateCall::Set(state) => api.fmi2SetFMUstate(c, state),
+                RawStateCall::Free(slot) => api.fmi2FreeFMUstate(c, slot),
+                RawStateCall::Size(state, size) => api.fmi2SerializedFMUstateSize(c, state, size),
+                RawStateCall::Serialize(state, buffer, size) => {
+                    api.fmi2SerializeFMUstate(c, state, buffer as *mut h::fmi2Byte, size)
+                }
+                RawStateCall::Deserialize(buffer, size, slot) => {
+                    api.fmi2DeSerializeFMUstate(c, buffer as *const h::fmi2Byte, size, slot)
+                }
+            }
+        })
+    }
+
     fn instantiate_as(&'static self, how: &Instantiation) -> Result<Instance, Vec<LogRecord>> {
         let mut options = self.options("");
         options.name = how.name.map(str::to_string);
@@ -549,45 +568,6 @@ impl AnyInstance for Instance {
         Status(unsafe {
             self.api()
                 .fmi2SetBoolean(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr())
-        })
-    }
-
-    fn update_fmu_state(&self, state: &mut FmuState) -> Status {
-        // SAFETY: `state` is a writable slot.
-        Status(unsafe { self.api().fmi2GetFMUstate(self.c, state) })
-    }
-
-    // An FMU state is an opaque handle the FMU looks up in its own table (see the trait).
-    #[allow(clippy::not_unsafe_ptr_arg_deref)]
-    fn set_fmu_state(&self, state: FmuState) -> Status {
-        // SAFETY: the FMU only uses `state` as a key it handed out (never dereferences a
-        // pointer it does not know).
-        Status(unsafe { self.api().fmi2SetFMUstate(self.c, state) })
-    }
-
-    fn free_fmu_state(&self, state: &mut FmuState) -> Status {
-        // SAFETY: `state` is a writable slot.
-        Status(unsafe { self.api().fmi2FreeFMUstate(self.c, state) })
-    }
-
-    unsafe fn serialized_size_into(&self, state: FmuState, size: *mut usize) -> Status {
-        // SAFETY: per this function's contract; `state` is only used as a key.
-        Status(unsafe { self.api().fmi2SerializedFMUstateSize(self.c, state, size) })
-    }
-
-    unsafe fn serialize_into(&self, state: FmuState, buffer: *mut u8, size: usize) -> Status {
-        // SAFETY: per this function's contract.
-        Status(unsafe {
-            self.api()
-                .fmi2SerializeFMUstate(self.c, state, buffer as *mut h::fmi2Byte, size)
-        })
-    }
-
-    unsafe fn deserialize_from(&self, buffer: *const u8, size: usize, state: *mut FmuState) -> Status {
-        // SAFETY: per this function's contract.
-        Status(unsafe {
-            self.api()
-                .fmi2DeSerializeFMUstate(self.c, buffer as *const h::fmi2Byte, size, state)
         })
     }
 

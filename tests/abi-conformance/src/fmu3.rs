@@ -8,7 +8,7 @@ use crate::locate::{CONTROLLER, PLANT};
 use crate::locate3::{self, PLATFORM};
 use crate::logger::{Callbacks, LogRecord, LogSink};
 use crate::logger3::{capture_log_message, instance_environment};
-use crate::master::{AnyFmu, AnyInstance, FmuState, Instantiation, Op, State, Version};
+use crate::master::{AnyFmu, AnyInstance, FmuState, Instantiation, Op, RawStateCall, State, Version};
 use crate::md::ModelDescription;
 use crate::status::Status;
 use fmi_sys::fmi2::Fmi2Binding;
@@ -299,6 +299,21 @@ impl AnyFmu for Fmu3 {
         &self.md
     }
 
+    unsafe fn state_call(&self, c: *mut c_void, call: RawStateCall) -> Status {
+        let api = &self.api;
+        // SAFETY: per the trait's contract.
+        Status(unsafe {
+            match call {
+                RawStateCall::Get(slot) => api.fmi3GetFMUState(c, slot),
+                RawStateCall::Set(state) => api.fmi3SetFMUState(c, state),
+                RawStateCall::Free(slot) => api.fmi3FreeFMUState(c, slot),
+                RawStateCall::Size(state, size) => api.fmi3SerializedFMUStateSize(c, state, size),
+                RawStateCall::Serialize(state, buffer, size) => api.fmi3SerializeFMUState(c, state, buffer, size),
+                RawStateCall::Deserialize(buffer, size, slot) => api.fmi3DeserializeFMUState(c, buffer, size, slot),
+            }
+        })
+    }
+
     fn instantiate_as(&'static self, how: &Instantiation) -> Result<Instance3, Vec<LogRecord>> {
         let mut options = self.options("");
         options.name = how.name.map(str::to_string);
@@ -555,38 +570,6 @@ impl AnyInstance for Instance3 {
             self.api()
                 .fmi3SetBoolean(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr(), values.len())
         })
-    }
-
-    fn update_fmu_state(&self, state: &mut FmuState) -> Status {
-        // SAFETY: `state` is a writable slot.
-        Status(unsafe { self.api().fmi3GetFMUState(self.c, state) })
-    }
-
-    // An FMU state is an opaque handle the FMU looks up in its own table (see the trait).
-    #[allow(clippy::not_unsafe_ptr_arg_deref)]
-    fn set_fmu_state(&self, state: FmuState) -> Status {
-        // SAFETY: the FMU only uses `state` as a key it handed out.
-        Status(unsafe { self.api().fmi3SetFMUState(self.c, state) })
-    }
-
-    fn free_fmu_state(&self, state: &mut FmuState) -> Status {
-        // SAFETY: `state` is a writable slot.
-        Status(unsafe { self.api().fmi3FreeFMUState(self.c, state) })
-    }
-
-    unsafe fn serialized_size_into(&self, state: FmuState, size: *mut usize) -> Status {
-        // SAFETY: per this function's contract; `state` is only used as a key.
-        Status(unsafe { self.api().fmi3SerializedFMUStateSize(self.c, state, size) })
-    }
-
-    unsafe fn serialize_into(&self, state: FmuState, buffer: *mut u8, size: usize) -> Status {
-        // SAFETY: per this function's contract.
-        Status(unsafe { self.api().fmi3SerializeFMUState(self.c, state, buffer, size) })
-    }
-
-    unsafe fn deserialize_from(&self, buffer: *const u8, size: usize, state: *mut FmuState) -> Status {
-        // SAFETY: per this function's contract.
-        Status(unsafe { self.api().fmi3DeserializeFMUState(self.c, buffer, size, state) })
     }
 
     /// The variable `time` (value reference 0), readable wherever the getters are.

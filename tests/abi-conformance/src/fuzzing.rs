@@ -25,7 +25,7 @@
 //! instead of one case, which still fails it.
 
 use crate::logger::stray_records;
-use crate::master::{AnyFmu, AnyInstance, FmuState, State, Version};
+use crate::master::{AnyFmu, AnyInstance, FmuState, RawStateCall, State, Version};
 use crate::md::Kind;
 use crate::status::Status;
 use crate::STEP;
@@ -266,6 +266,55 @@ pub fn start_state() -> impl Strategy<Value = State> {
     ]
 }
 
+/// The FMU-state calls, the same in both versions.
+#[derive(Debug, Clone)]
+pub enum StateCall {
+    /// GetFMUState into a slot holding NULL or the state given; `None`: a NULL slot.
+    GetFmuState(Option<StateArg>),
+    SetFmuState(StateArg),
+    FreeFmuState(Option<StateArg>),
+    SerializedFmuStateSize(StateArg, Ptr),
+    /// The buffer pointer and how many bytes more (or fewer) than the size it claims.
+    SerializeFmuState(StateArg, Ptr, i64),
+    DeserializeFmuState(BytesArg, Ptr, Option<StateArg>),
+    /// Deserialize followed by SetFMUState of the result: the path a corrupt state takes.
+    DeserializeAndSet(BytesArg),
+}
+
+/// The state calls, weighted 3, 3, 2, 1, 2, 2, 3 (16 in all).
+pub fn state_call() -> impl Strategy<Value = StateCall> {
+    prop_oneof![
+        3 => prop::option::weighted(0.9, state_arg()).prop_map(StateCall::GetFmuState),
+        3 => state_arg().prop_map(StateCall::SetFmuState),
+        2 => prop::option::weighted(0.9, state_arg()).prop_map(StateCall::FreeFmuState),
+        1 => (state_arg(), ptr_arg()).prop_map(|(s, p)| StateCall::SerializedFmuStateSize(s, p)),
+        2 => (state_arg(), ptr_arg(), select(vec![0i64, 0, 0, -1, 1, -100, i64::MIN / 2]))
+            .prop_map(|(s, p, d)| StateCall::SerializeFmuState(s, p, d)),
+        2 => (bytes_arg(), ptr_arg(), prop::option::weighted(0.9, state_arg()))
+            .prop_map(|(b, p, s)| StateCall::DeserializeFmuState(b, p, s)),
+        3 => bytes_arg().prop_map(StateCall::DeserializeAndSet),
+    ]
+}
+
+impl StateCall {
+    /// The name of the coverage report.
+    pub fn coverage_name(&self) -> String {
+        match self {
+            StateCall::DeserializeAndSet(BytesArg::Mutated { .. }) => "DeserializeAndSet(Mutated)".to_string(),
+            other => format!("{other:?}").split(['(', ' ']).next().unwrap_or("?").to_string(),
+        }
+    }
+}
+
+/// `p` if `ptr` is valid, else NULL.
+pub fn or_null<T>(ptr: Ptr, p: *mut T) -> *mut T {
+    if ptr == Ptr::Valid {
+        p
+    } else {
+        std::ptr::null_mut()
+    }
+}
+
 /// A sequence: an FMU, the state its instance is driven into first, and the calls.
 #[derive(Debug, Clone)]
 pub struct Sequence<C> {
@@ -465,6 +514,109 @@ impl<F: AnyFmu> Runner<F> {
         if let Some(t) = self.current.as_ref().and_then(|i| i.fmu_time()) {
             self.set_time(t);
         }
+    }
+
+    /// Runs a state call on the current handle (or NULL) with raw arguments; `None` if
+    /// the call has already been checked (the refused deserialization of
+    /// DeserializeAndSet).
+    pub fn state_call(&mut self, what: &str, call: &StateCall) -> Result<Option<Status>, TestCaseError> {
+        let (fmu, c) = (self.fmu, self.c());
+        let slot_of = |runner: &Self, slot: &Option<StateArg>| slot.as_ref().map(|s| runner.state(s));
+        // SAFETY (every call): `c` is NULL or the live instance of `fmu`; every pointer is
+        // NULL or valid (slots are locals, buffers hold at least the size passed); made-up
+        // states are only looked up by the FMU.
+        let status = unsafe {
+            match call {
+                StateCall::GetFmuState(slot) => {
+                    let mut state = slot_of(self, slot).unwrap_or(ptr::null_mut());
+                    let p = if slot.is_some() {
+                        &mut state as *mut FmuState
+                    } else {
+                        ptr::null_mut()
+                    };
+                    let s = fmu.state_call(c, RawStateCall::Get(p));
+                    if s == Status::OK {
+                        self.remember(state);
+                    }
+                    s
+                }
+                StateCall::SetFmuState(arg) => {
+                    let s = fmu.state_call(c, RawStateCall::Set(self.state(arg)));
+                    if s == Status::OK {
+                        self.resync_time();
+                    }
+                    s
+                }
+                StateCall::FreeFmuState(slot) => {
+                    let before = slot_of(self, slot).unwrap_or(ptr::null_mut());
+                    let mut state = before;
+                    let p = if slot.is_some() {
+                        &mut state as *mut FmuState
+                    } else {
+                        ptr::null_mut()
+                    };
+                    let s = fmu.state_call(c, RawStateCall::Free(p));
+                    if s == Status::OK {
+                        self.forget(before);
+                    }
+                    s
+                }
+                StateCall::SerializedFmuStateSize(arg, size_ptr) => {
+                    let mut size = 0usize;
+                    fmu.state_call(c, RawStateCall::Size(self.state(arg), or_null(*size_ptr, &mut size)))
+                }
+                StateCall::SerializeFmuState(arg, buffer_ptr, delta) => {
+                    let state = self.state(arg);
+                    let mut size = 0usize;
+                    fmu.state_call(c, RawStateCall::Size(state, &mut size));
+                    let mut buffer = vec![0u8; size + 8];
+                    // Never claim more bytes than the buffer has.
+                    let claimed = (size as i64).saturating_add(*delta).clamp(0, buffer.len() as i64) as usize;
+                    let p = or_null(*buffer_ptr, buffer.as_mut_ptr());
+                    let s = fmu.state_call(c, RawStateCall::Serialize(state, p, claimed));
+                    if s == Status::OK && *buffer_ptr == Ptr::Valid && claimed >= size && size > 0 {
+                        self.serialized = buffer[..size].to_vec();
+                    }
+                    s
+                }
+                StateCall::DeserializeFmuState(bytes, buffer_ptr, slot) => {
+                    let data = self.bytes(bytes);
+                    let mut state = slot_of(self, slot).unwrap_or(ptr::null_mut());
+                    let p = if slot.is_some() {
+                        &mut state as *mut FmuState
+                    } else {
+                        ptr::null_mut()
+                    };
+                    let b = if *buffer_ptr == Ptr::Valid {
+                        data.as_ptr()
+                    } else {
+                        ptr::null()
+                    };
+                    let s = fmu.state_call(c, RawStateCall::Deserialize(b, data.len(), p));
+                    if s == Status::OK {
+                        self.remember(state);
+                    }
+                    s
+                }
+                StateCall::DeserializeAndSet(bytes) => {
+                    let data = self.bytes(bytes);
+                    let mut state: FmuState = ptr::null_mut();
+                    let s = fmu.state_call(c, RawStateCall::Deserialize(data.as_ptr(), data.len(), &mut state));
+                    self.check_log(what, s)?;
+                    prop_assert!(s.is_defined(), "{what}: {s:?}");
+                    if s != Status::OK {
+                        return Ok(None);
+                    }
+                    self.remember(state);
+                    let s = fmu.state_call(c, RawStateCall::Set(state));
+                    if s == Status::OK {
+                        self.resync_time();
+                    }
+                    s
+                }
+            }
+        };
+        Ok(Some(status))
     }
 
     /// The vr pointer and nvr for an array call: nvr = vrs.len() unless every array is

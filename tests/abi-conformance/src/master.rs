@@ -135,6 +135,23 @@ pub struct Instantiation<'a> {
     pub logging_on: bool,
 }
 
+/// One call of the FMU-state functions with raw arguments (any pointer may be NULL or
+/// made up), for [`AnyFmu::state_call`].
+#[derive(Debug, Clone, Copy)]
+pub enum RawStateCall {
+    /// GetFMUState into the slot.
+    Get(*mut FmuState),
+    Set(FmuState),
+    /// FreeFMUState of the slot's state.
+    Free(*mut FmuState),
+    /// SerializedFMUStateSize into the slot.
+    Size(FmuState, *mut usize),
+    /// SerializeFMUState into `size` bytes at the buffer.
+    Serialize(FmuState, *mut u8, usize),
+    /// DeserializeFMUState of `size` bytes at the buffer into the slot.
+    Deserialize(*const u8, usize, *mut FmuState),
+}
+
 /// A packaged FMU of either version, loaded once per process.
 pub trait AnyFmu: Sync + Sized + 'static {
     type Instance: AnyInstance<Fmu = Self>;
@@ -189,6 +206,15 @@ pub trait AnyFmu: Sync + Sized + 'static {
 
     /// Instantiates as `how` says; the log of a refused instantiation as the error.
     fn instantiate_as(&'static self, how: &Instantiation) -> Result<Self::Instance, Vec<LogRecord>>;
+
+    /// This version's FMU-state function `call` on the handle `c`.
+    ///
+    /// # Safety
+    /// `c` is NULL or a handle the FMU checks before it uses it (ours check every handle's
+    /// magic number); every pointer in `call` is NULL or valid as the function requires (a
+    /// slot one writable `FmuState`, a size one writable `usize`, a buffer its size in
+    /// bytes). FMU states are looked up, never dereferenced, by our FMUs.
+    unsafe fn state_call(&self, c: *mut c_void, call: RawStateCall) -> Status;
 }
 
 /// A master-side instance of either version: the handle, the log sink its logger writes
@@ -243,27 +269,52 @@ pub trait AnyInstance: Send + Sized + 'static {
         (s, state)
     }
     /// GetFMUState into `state`: a new state if it holds NULL, else the FMU overwrites it.
-    fn update_fmu_state(&self, state: &mut FmuState) -> Status;
+    fn update_fmu_state(&self, state: &mut FmuState) -> Status {
+        // SAFETY: a live handle of this FMU and a writable slot.
+        unsafe { self.fmu().state_call(self.handle(), RawStateCall::Get(state)) }
+    }
     /// The FMUs look a state up in their own table and refuse an unknown one without
     /// dereferencing it, which the misuse tests rely on.
-    fn set_fmu_state(&self, state: FmuState) -> Status;
-    fn free_fmu_state(&self, state: &mut FmuState) -> Status;
+    #[allow(clippy::not_unsafe_ptr_arg_deref)]
+    fn set_fmu_state(&self, state: FmuState) -> Status {
+        // SAFETY: a live handle of this FMU; the state is only looked up.
+        unsafe { self.fmu().state_call(self.handle(), RawStateCall::Set(state)) }
+    }
+    fn free_fmu_state(&self, state: &mut FmuState) -> Status {
+        // SAFETY: a live handle of this FMU and a writable slot.
+        unsafe { self.fmu().state_call(self.handle(), RawStateCall::Free(state)) }
+    }
     /// SerializedFMUStateSize into `size` (which may be NULL).
     ///
     /// # Safety
     /// A non-NULL `size` is writable.
-    unsafe fn serialized_size_into(&self, state: FmuState, size: *mut usize) -> Status;
+    unsafe fn serialized_size_into(&self, state: FmuState, size: *mut usize) -> Status {
+        // SAFETY: a live handle of this FMU; `size` per this function's contract.
+        unsafe { self.fmu().state_call(self.handle(), RawStateCall::Size(state, size)) }
+    }
     /// SerializeFMUState into `size` bytes at `buffer` (which may be NULL).
     ///
     /// # Safety
     /// A non-NULL `buffer` holds at least `size` writable bytes.
-    unsafe fn serialize_into(&self, state: FmuState, buffer: *mut u8, size: usize) -> Status;
+    unsafe fn serialize_into(&self, state: FmuState, buffer: *mut u8, size: usize) -> Status {
+        // SAFETY: a live handle of this FMU; `buffer` per this function's contract.
+        unsafe {
+            self.fmu()
+                .state_call(self.handle(), RawStateCall::Serialize(state, buffer, size))
+        }
+    }
     /// DeserializeFMUState of `size` bytes at `buffer` into `*state` (either may be NULL).
     ///
     /// # Safety
     /// A non-NULL `buffer` holds at least `size` readable bytes, a non-NULL `state` is
     /// writable.
-    unsafe fn deserialize_from(&self, buffer: *const u8, size: usize, state: *mut FmuState) -> Status;
+    unsafe fn deserialize_from(&self, buffer: *const u8, size: usize, state: *mut FmuState) -> Status {
+        // SAFETY: a live handle of this FMU; the pointers per this function's contract.
+        unsafe {
+            self.fmu()
+                .state_call(self.handle(), RawStateCall::Deserialize(buffer, size, state))
+        }
+    }
 
     /// The FMU's own clock where the version can tell without changing anything (FMI
     /// 2.0: lastSuccessfulTime; FMI 3.0: the variable `time`); `None` where it cannot.

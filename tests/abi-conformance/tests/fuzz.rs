@@ -70,14 +70,8 @@ enum Call {
     SetInteger(Arrays, Vec<i32>),
     SetBoolean(Arrays, Vec<i32>),
     SetString(Arrays),
-    GetFmuState(Option<StateArg>),
-    SetFmuState(StateArg),
-    FreeFmuState(Option<StateArg>),
-    SerializedFmuStateSize(StateArg, Ptr),
-    SerializeFmuState(StateArg, Ptr, i64),
-    DeSerializeFmuState(BytesArg, Ptr, Option<StateArg>),
-    /// DeSerialize followed by SetFMUstate of the result: the path a corrupt state takes.
-    DeSerializeAndSet(BytesArg),
+    /// The FMU-state functions (shared with the other version's fuzzer).
+    State(StateCall),
     GetDirectionalDerivative(Arrays),
     SetRealInputDerivatives(Arrays),
     GetRealOutputDerivatives(Arrays),
@@ -166,15 +160,7 @@ fn call() -> impl Strategy<Value = Call> {
         2 => (arrays(), prop::collection::vec(integer_value(), 5)).prop_map(|(a, v)| Call::SetInteger(a, v)),
         2 => (arrays(), prop::collection::vec(boolean_value(), 5)).prop_map(|(a, v)| Call::SetBoolean(a, v)),
         1 => arrays().prop_map(Call::SetString),
-        3 => prop::option::weighted(0.9, state_arg()).prop_map(Call::GetFmuState),
-        3 => state_arg().prop_map(Call::SetFmuState),
-        2 => prop::option::weighted(0.9, state_arg()).prop_map(Call::FreeFmuState),
-        1 => (state_arg(), ptr_arg()).prop_map(|(s, p)| Call::SerializedFmuStateSize(s, p)),
-        2 => (state_arg(), ptr_arg(), select(vec![0i64, 0, 0, -1, 1, -100, i64::MIN / 2]))
-            .prop_map(|(s, p, d)| Call::SerializeFmuState(s, p, d)),
-        2 => (bytes_arg(), ptr_arg(), prop::option::weighted(0.9, state_arg()))
-            .prop_map(|(b, p, s)| Call::DeSerializeFmuState(b, p, s)),
-        3 => bytes_arg().prop_map(Call::DeSerializeAndSet),
+        16 => state_call().prop_map(Call::State),
         1 => arrays().prop_map(Call::GetDirectionalDerivative),
         1 => arrays().prop_map(Call::SetRealInputDerivatives),
         1 => arrays().prop_map(Call::GetRealOutputDerivatives),
@@ -345,114 +331,10 @@ fn run(r: &mut Runner<Fmu>, call: &Call) -> Result<(), TestCaseError> {
                 }
             })
         }
-        Call::GetFmuState(slot) => {
-            let mut state = slot.as_ref().map_or(ptr::null_mut(), |s| r.state(s));
-            let p = if slot.is_some() {
-                &mut state as *mut h::fmi2FMUstate
-            } else {
-                ptr::null_mut()
-            };
-            // SAFETY: `p` is NULL or a writable slot.
-            let s = Status(unsafe { api.fmi2GetFMUstate(c, p) });
-            if s == Status::OK {
-                r.remember(state);
-            }
-            s
-        }
-        Call::SetFmuState(arg) => {
-            let state = r.state(arg);
-            // SAFETY: the FMU never dereferences a state it did not hand out.
-            let s = Status(unsafe { api.fmi2SetFMUstate(c, state) });
-            if s == Status::OK {
-                r.resync_time();
-            }
-            s
-        }
-        Call::FreeFmuState(slot) => {
-            let mut state = slot.as_ref().map_or(ptr::null_mut(), |s| r.state(s));
-            let before = state;
-            let p = if slot.is_some() {
-                &mut state as *mut h::fmi2FMUstate
-            } else {
-                ptr::null_mut()
-            };
-            // SAFETY: `p` is NULL or a writable slot.
-            let s = Status(unsafe { api.fmi2FreeFMUstate(c, p) });
-            if s == Status::OK {
-                r.forget(before);
-            }
-            s
-        }
-        Call::SerializedFmuStateSize(arg, size_ptr) => {
-            let mut size = 0usize;
-            let p = if *size_ptr == Ptr::Valid {
-                &mut size as *mut usize
-            } else {
-                ptr::null_mut()
-            };
-            // SAFETY: `p` is NULL or a writable slot.
-            Status(unsafe { api.fmi2SerializedFMUstateSize(c, r.state(arg), p) })
-        }
-        Call::SerializeFmuState(arg, buffer_ptr, delta) => {
-            let state = r.state(arg);
-            let mut size = 0usize;
-            // SAFETY: a writable slot.
-            unsafe { api.fmi2SerializedFMUstateSize(c, state, &mut size) };
-            let mut buffer = vec![0u8; size + 8];
-            // Never claim more bytes than the buffer has.
-            let claimed = (size as i64).saturating_add(*delta).clamp(0, buffer.len() as i64) as usize;
-            let p = if *buffer_ptr == Ptr::Valid {
-                buffer.as_mut_ptr() as *mut h::fmi2Byte
-            } else {
-                ptr::null_mut()
-            };
-            // SAFETY: `p` is NULL or holds at least `claimed` writable bytes.
-            let s = Status(unsafe { api.fmi2SerializeFMUstate(c, state, p, claimed) });
-            if s == Status::OK && *buffer_ptr == Ptr::Valid && claimed >= size && size > 0 {
-                r.serialized = buffer[..size].to_vec();
-            }
-            s
-        }
-        Call::DeSerializeFmuState(bytes, buffer_ptr, slot) => {
-            let data = r.bytes(bytes);
-            let mut state = slot.as_ref().map_or(ptr::null_mut(), |s| r.state(s));
-            let p = if slot.is_some() {
-                &mut state as *mut h::fmi2FMUstate
-            } else {
-                ptr::null_mut()
-            };
-            let b = if *buffer_ptr == Ptr::Valid {
-                data.as_ptr() as *const h::fmi2Byte
-            } else {
-                ptr::null()
-            };
-            // SAFETY: `b` is NULL or holds data.len() bytes; `p` is NULL or a writable slot.
-            let s = Status(unsafe { api.fmi2DeSerializeFMUstate(c, b, data.len(), p) });
-            if s == Status::OK {
-                r.remember(state);
-            }
-            s
-        }
-        Call::DeSerializeAndSet(bytes) => {
-            let data = r.bytes(bytes);
-            let mut state: h::fmi2FMUstate = ptr::null_mut();
-            // SAFETY: `data` holds data.len() bytes; a writable slot.
-            let s = Status(unsafe {
-                api.fmi2DeSerializeFMUstate(c, data.as_ptr() as *const h::fmi2Byte, data.len(), &mut state)
-            });
-            r.check_log(&what, s)?;
-            prop_assert!(s.is_defined(), "{what}: {s:?}");
-            if s != Status::OK {
-                return Ok(());
-            }
-            r.remember(state);
-            // SAFETY: a state the FMU just handed out.
-            let s = Status(unsafe { api.fmi2SetFMUstate(c, state) });
-            if s == Status::OK {
-                r.resync_time();
-            }
-            s
-        }
+        Call::State(state_call) => match r.state_call(&what, state_call)? {
+            Some(s) => s,
+            None => return Ok(()),
+        },
         Call::DoStep { t, h, no_set_prior } => {
             let now = r.time();
             let t = match t {
@@ -533,9 +415,11 @@ fn run(r: &mut Runner<Fmu>, call: &Call) -> Result<(), TestCaseError> {
             Status(unsafe { api.fmi2GetStringStatus(c, *kind, vp) })
         }
     };
-    let special =
-        matches!(call, Call::DeSerializeAndSet(BytesArg::Mutated { .. })).then_some("DeSerializeAndSet(Mutated)");
-    count(&format!("{call:?}"), special, status);
+    let special = match call {
+        Call::State(state_call) => Some(state_call.coverage_name()),
+        _ => None,
+    };
+    count(&format!("{call:?}"), special.as_deref(), status);
     let instance_free = matches!(call, Call::GetTypesPlatform | Call::GetVersion);
     r.check_call(
         &what,

@@ -111,14 +111,8 @@ enum Call {
     SetAbsent(usize, Arrays, NValues),
     /// GetFloat64 of the variable `time`.
     GetTime,
-    GetFmuState(Option<StateArg>),
-    SetFmuState(StateArg),
-    FreeFmuState(Option<StateArg>),
-    SerializedFmuStateSize(StateArg, Ptr),
-    SerializeFmuState(StateArg, Ptr, i64),
-    DeserializeFmuState(BytesArg, Ptr, Option<StateArg>),
-    /// Deserialize followed by SetFMUState of the result: the path a corrupt state takes.
-    DeserializeAndSet(BytesArg),
+    /// The FMU-state functions (shared with the other version's fuzzer).
+    State(StateCall),
     DoStep {
         t: TimeArg,
         h: f64,
@@ -223,15 +217,7 @@ fn call() -> impl Strategy<Value = Call> {
         2 => (0..9usize, arrays(), n_values()).prop_map(|(i, a, n)| Call::GetAbsent(i, a, n)),
         2 => (0..9usize, arrays(), n_values()).prop_map(|(i, a, n)| Call::SetAbsent(i, a, n)),
         2 => Just(Call::GetTime),
-        3 => prop::option::weighted(0.9, state_arg()).prop_map(Call::GetFmuState),
-        3 => state_arg().prop_map(Call::SetFmuState),
-        2 => prop::option::weighted(0.9, state_arg()).prop_map(Call::FreeFmuState),
-        1 => (state_arg(), ptr_arg()).prop_map(|(s, p)| Call::SerializedFmuStateSize(s, p)),
-        2 => (state_arg(), ptr_arg(), select(vec![0i64, 0, 0, -1, 1, -100, i64::MIN / 2]))
-            .prop_map(|(s, p, d)| Call::SerializeFmuState(s, p, d)),
-        2 => (bytes_arg(), ptr_arg(), prop::option::weighted(0.9, state_arg()))
-            .prop_map(|(b, p, s)| Call::DeserializeFmuState(b, p, s)),
-        3 => bytes_arg().prop_map(Call::DeserializeAndSet),
+        16 => state_call().prop_map(Call::State),
         24 => (time_arg(), step_size(), any::<bool>(), [ptr_arg(), ptr_arg(), ptr_arg(), ptr_arg()])
             .prop_map(|(t, h, no_set_prior, outputs)| Call::DoStep { t, h, no_set_prior, outputs }),
         3 => any::<usize>().prop_map(Call::Unsupported),
@@ -257,14 +243,6 @@ fn n_values_for(a: &Arrays, n: usize, nv: NValues) -> usize {
         NValues::Same => n,
         NValues::More(k) => n + k,
         NValues::Fewer(k) => n.saturating_sub(k),
-    }
-}
-
-fn or_null<T>(p: Ptr, valid: *mut T) -> *mut T {
-    if p == Ptr::Valid {
-        valid
-    } else {
-        ptr::null_mut()
     }
 }
 
@@ -453,104 +431,10 @@ fn run(r: &mut Runner<Fmu3>, call: &Call) -> Result<(), TestCaseError> {
             }
             s
         }
-        Call::GetFmuState(slot) => {
-            let mut state = slot.as_ref().map_or(ptr::null_mut(), |s| r.state(s));
-            let p = if slot.is_some() {
-                &mut state as *mut h::fmi3FMUState
-            } else {
-                ptr::null_mut()
-            };
-            // SAFETY: `p` is NULL or a writable slot.
-            let s = Status(unsafe { api.fmi3GetFMUState(c, p) });
-            if s == Status::OK {
-                r.remember(state);
-            }
-            s
-        }
-        Call::SetFmuState(arg) => {
-            let state = r.state(arg);
-            // SAFETY: the FMU never dereferences a state it did not hand out.
-            let s = Status(unsafe { api.fmi3SetFMUState(c, state) });
-            if s == Status::OK {
-                r.resync_time();
-            }
-            s
-        }
-        Call::FreeFmuState(slot) => {
-            let mut state = slot.as_ref().map_or(ptr::null_mut(), |s| r.state(s));
-            let before = state;
-            let p = if slot.is_some() {
-                &mut state as *mut h::fmi3FMUState
-            } else {
-                ptr::null_mut()
-            };
-            // SAFETY: `p` is NULL or a writable slot.
-            let s = Status(unsafe { api.fmi3FreeFMUState(c, p) });
-            if s == Status::OK {
-                r.forget(before);
-            }
-            s
-        }
-        Call::SerializedFmuStateSize(arg, size_ptr) => {
-            let mut size = 0usize;
-            // SAFETY: NULL or a writable slot.
-            Status(unsafe { api.fmi3SerializedFMUStateSize(c, r.state(arg), or_null(*size_ptr, &mut size)) })
-        }
-        Call::SerializeFmuState(arg, buffer_ptr, delta) => {
-            let state = r.state(arg);
-            let mut size = 0usize;
-            // SAFETY: a writable slot.
-            unsafe { api.fmi3SerializedFMUStateSize(c, state, &mut size) };
-            let mut buffer = vec![0u8; size + 8];
-            // Never claim more bytes than the buffer has.
-            let claimed = (size as i64).saturating_add(*delta).clamp(0, buffer.len() as i64) as usize;
-            // SAFETY: NULL or at least `claimed` writable bytes.
-            let s = Status(unsafe {
-                api.fmi3SerializeFMUState(c, state, or_null(*buffer_ptr, buffer.as_mut_ptr()), claimed)
-            });
-            if s == Status::OK && *buffer_ptr == Ptr::Valid && claimed >= size && size > 0 {
-                r.serialized = buffer[..size].to_vec();
-            }
-            s
-        }
-        Call::DeserializeFmuState(bytes, buffer_ptr, slot) => {
-            let data = r.bytes(bytes);
-            let mut state = slot.as_ref().map_or(ptr::null_mut(), |s| r.state(s));
-            let p = if slot.is_some() {
-                &mut state as *mut h::fmi3FMUState
-            } else {
-                ptr::null_mut()
-            };
-            let b = if *buffer_ptr == Ptr::Valid {
-                data.as_ptr()
-            } else {
-                ptr::null()
-            };
-            // SAFETY: `b` is NULL or holds data.len() bytes; `p` is NULL or a writable slot.
-            let s = Status(unsafe { api.fmi3DeserializeFMUState(c, b, data.len(), p) });
-            if s == Status::OK {
-                r.remember(state);
-            }
-            s
-        }
-        Call::DeserializeAndSet(bytes) => {
-            let data = r.bytes(bytes);
-            let mut state: h::fmi3FMUState = ptr::null_mut();
-            // SAFETY: `data` holds data.len() bytes; a writable slot.
-            let s = Status(unsafe { api.fmi3DeserializeFMUState(c, data.as_ptr(), data.len(), &mut state) });
-            r.check_log(&what, s)?;
-            prop_assert!(s.is_defined(), "{what}: {s:?}");
-            if s != Status::OK {
-                return Ok(());
-            }
-            r.remember(state);
-            // SAFETY: a state the FMU just handed out.
-            let s = Status(unsafe { api.fmi3SetFMUState(c, state) });
-            if s == Status::OK {
-                r.resync_time();
-            }
-            s
-        }
+        Call::State(state_call) => match r.state_call(&what, state_call)? {
+            Some(s) => s,
+            None => return Ok(()),
+        },
         Call::DoStep {
             t,
             h,
@@ -621,9 +505,11 @@ fn run(r: &mut Runner<Fmu3>, call: &Call) -> Result<(), TestCaseError> {
             return r.restart(&what, if probe_blind { State::StepComplete } else { *state });
         }
     };
-    let special =
-        matches!(call, Call::DeserializeAndSet(BytesArg::Mutated { .. })).then_some("DeserializeAndSet(Mutated)");
-    count(&format!("{call:?}"), special, status);
+    let special = match call {
+        Call::State(state_call) => Some(state_call.coverage_name()),
+        _ => None,
+    };
+    count(&format!("{call:?}"), special.as_deref(), status);
     let booleans: Vec<i32> = booleans[..booleans_to_check].iter().map(|&b| i32::from(b)).collect();
     r.check_call(&what, status, instance_free, &float64[..reals_to_check], &booleans)
 }
