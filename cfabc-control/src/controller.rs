@@ -4,6 +4,7 @@ use crate::alloc;
 use crate::error::ControlError;
 use crate::laws::{cbc_command, saturate, sig};
 use crate::params::{ControllerParams, Mode, ReferenceMode};
+use crate::portable;
 
 /// Measurements the controller reads at a communication point.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -380,12 +381,12 @@ impl Core {
         let vn = v / g.rbf_scale_v;
         for (a, &cv) in axis.iter_mut().zip(&self.centres) {
             let d = vn - cv;
-            *a = (-d * d * inv_b2).exp();
+            *a = portable::exp(-d * d * inv_b2);
         }
         let n = self.centres.len();
         for (ix, &cx) in self.centres.iter().enumerate() {
             let d = xn - cx;
-            let ex = (-d * d * inv_b2).exp();
+            let ex = portable::exp(-d * d * inv_b2);
             for (o, a) in out[ix * n..(ix + 1) * n].iter_mut().zip(axis.iter()) {
                 *o = ex * a;
             }
@@ -860,7 +861,7 @@ impl Controller {
         for (j, o) in out.iter_mut().enumerate() {
             let dx = xn - self.core.centres[j / n];
             let dv = vn - self.core.centres[j % n];
-            *o = (-(dx * dx + dv * dv) * inv_b2).exp();
+            *o = portable::exp(-(dx * dx + dv * dv) * inv_b2);
         }
         true
     }

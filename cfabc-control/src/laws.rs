@@ -4,19 +4,34 @@
 /// `sig(y) = sign(y) |y|^(1/3)`, the odd cube root of the finite-time terms.
 ///
 /// The learning law evaluates it for every RBF weight at every RK4 stage, hundreds of
-/// times per communication step, and the correctly rounded `f64::cbrt` that Rust links
-/// into a cdylib took a third of the coupled run. This version is an exponent-bit first
-/// guess refined by two Halley steps and one Newton step: within 2 ulp of `cbrt`, about
-/// 1.6 times faster in the controller step, and built from IEEE arithmetic only, so it
-/// gives the same bits on every platform.
+/// times per communication step, and the platform libm's `f64::cbrt` took a third of the
+/// coupled run. This version is an exponent-bit first guess refined by two Halley steps
+/// and one Newton step: under 1 ulp from the exact root (0.95 at worst on the test grids),
+/// about 1.6 times faster in the controller step, and built from IEEE arithmetic only,
+/// with no call into the platform libm even for the special values, so it gives the same
+/// bits on every platform.
 #[inline]
 pub fn sig(y: f64) -> f64 {
     let x = y.abs();
-    // Zero, subnormals, infinities and NaN: the bit trick needs a normal number, and
-    // these are rare enough for the library routine.
-    if !(f64::MIN_POSITIVE..f64::INFINITY).contains(&x) {
-        return y.cbrt();
+    if (f64::MIN_POSITIVE..f64::INFINITY).contains(&x) {
+        return cbrt_normal(x).copysign(y);
     }
+    // Zero (the weights start there), infinities and NaN are their own cube roots, sign
+    // included.
+    if x == 0.0 || !x.is_finite() {
+        return y;
+    }
+    // Subnormal: 2^54 x is normal and both scalings by powers of two are exact, so the
+    // root is as accurate as for normal numbers.
+    (cbrt_normal(x * TWO_54) * TWO_M18).copysign(y)
+}
+
+const TWO_54: f64 = 18_014_398_509_481_984.0;
+const TWO_M18: f64 = 1.0 / 262_144.0;
+
+/// Cube root of a positive normal `x`.
+#[inline(always)]
+fn cbrt_normal(x: f64) -> f64 {
     // Dividing the biased exponent by three (with a bias correction) lands within a few
     // per cent of the root.
     let mut r = f64::from_bits(x.to_bits() / 3 + 0x2a9f_7893_782d_a1ce);
@@ -24,8 +39,7 @@ pub fn sig(y: f64) -> f64 {
         let r3 = r * r * r;
         r *= (r3 + 2.0 * x) / (2.0 * r3 + x);
     }
-    r -= (r * r * r - x) / (3.0 * r * r);
-    r.copysign(y)
+    r - (r * r * r - x) / (3.0 * r * r)
 }
 
 /// CBC virtual control `alpha` and its analytic time derivative.
@@ -84,33 +98,83 @@ pub fn saturate(u: f64, u_max: f64) -> (f64, bool) {
 #[cfg(test)]
 mod sig_tests {
     use super::sig;
+    use crate::dd::{add, mul, two_prod, Dd};
 
-    fn ulps(a: f64, b: f64) -> u64 {
-        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
-    }
-
-    #[test]
-    fn matches_the_library_cube_root_within_two_ulp() {
-        // A deterministic sweep over 600 decades of magnitude, both signs.
-        let mut worst = 0;
-        let mut x = 1e-300_f64;
-        while x < 1e300 {
-            for y in [x, -x, x * 1.618_033_988_749_895, -x * std::f64::consts::E] {
-                worst = worst.max(ulps(sig(y), y.cbrt()));
-            }
-            x *= 1.013;
+    /// Distance of `r` from the exact cube root of `x > 0`, in ulp of `r`. The
+    /// residual `r^3 - x` in double-double, over the slope `3 r^2`, is that distance to
+    /// about 1e-16 of itself, plenty for a fractional ulp count.
+    fn cube_root_error(mut x: f64, mut r: f64) -> f64 {
+        // Scale into the middle of the range so that no product below over- or
+        // underflows; the powers of two 2^(3k) and 2^k keep the relation exact.
+        while x < 1e-150 {
+            x *= 2f64.powi(150);
+            r *= 2f64.powi(50);
         }
-        assert!(worst <= 2, "worst error {worst} ulp");
+        while x > 1e150 {
+            x *= 2f64.powi(-150);
+            r *= 2f64.powi(-50);
+        }
+        let residual = add(mul(two_prod(r, r), Dd::from(r)), Dd::from(-x));
+        let dist = (residual.hi + residual.lo) / (3.0 * r * r);
+        let ulp = f64::from_bits(r.to_bits() & 0x7ff0_0000_0000_0000) * f64::EPSILON;
+        dist.abs() / ulp
+    }
+
+    fn sig_error(y: f64) -> f64 {
+        cube_root_error(y.abs(), sig(y).abs())
+    }
+
+    /// Largest error over `x, x * step, ...` below `end` (at least one ulp apart, for
+    /// the subnormals), both signs and two other mantissas per point.
+    fn worst_over(mut x: f64, end: f64, step: f64) -> (f64, f64) {
+        let mut worst = (0.0, 0.0);
+        while x < end {
+            for y in [x, -x, x * 1.618_033_988_749_895, -x * std::f64::consts::E] {
+                let e = sig_error(y);
+                if e > worst.0 {
+                    worst = (e, y);
+                }
+            }
+            x = (x * step).max(f64::from_bits(x.to_bits() + 1));
+        }
+        worst
     }
 
     #[test]
-    fn edge_cases_follow_cbrt() {
+    fn the_yardstick_sees_one_ulp() {
+        assert_eq!(cube_root_error(8.0, 2.0), 0.0);
+        let e = cube_root_error(8.0, f64::from_bits(2.0f64.to_bits() + 1));
+        assert!((e - 1.0).abs() < 1e-9, "{e}");
+        let e = cube_root_error(8e-300, f64::from_bits(2e-100f64.to_bits() - 3));
+        assert!((e - 3.0).abs() <= 0.5, "{e}");
+    }
+
+    #[test]
+    fn within_one_ulp_of_the_exact_cube_root() {
+        // 600 decades of normal numbers, then the subnormals, which take the scaled path.
+        let (normal, at) = worst_over(1e-300, 1e300, 1.013);
+        println!("sig: max error {normal:.3} ulp (at {at:e}) over normal numbers");
+        assert!(normal <= 1.0, "{normal} ulp at {at:e}");
+        let (sub, at) = worst_over(5e-324, f64::MIN_POSITIVE, 1.013);
+        println!("sig: max error {sub:.3} ulp (at {at:e}) over subnormals");
+        assert!(sub <= 1.0, "{sub} ulp at {at:e}");
+        // The range the learning law lives in, densely: weights and errors of 1e-9 to 1e3.
+        let (dense, at) = worst_over(1e-9, 1e3, 1.000_01);
+        println!("sig: max error {dense:.3} ulp (at {at:e}) on [1e-9, 1e3]");
+        assert!(dense <= 1.0, "{dense} ulp at {at:e}");
+    }
+
+    #[test]
+    fn edge_cases() {
         assert_eq!(sig(0.0).to_bits(), 0.0f64.to_bits());
         assert_eq!(sig(-0.0).to_bits(), (-0.0f64).to_bits());
         assert_eq!(sig(8.0), 2.0);
         assert_eq!(sig(-27.0), -3.0);
         assert_eq!(sig(f64::INFINITY), f64::INFINITY);
+        assert_eq!(sig(f64::NEG_INFINITY), f64::NEG_INFINITY);
         assert!(sig(f64::NAN).is_nan());
-        assert_eq!(sig(1e-310), 1e-310f64.cbrt());
+        // The subnormal 2^-1071 has the power of two 2^-357 as its root.
+        assert_eq!(sig(f64::from_bits(8)), f64::from_bits((1023 - 357) << 52));
+        assert_eq!(sig(-f64::from_bits(8)), -f64::from_bits((1023 - 357) << 52));
     }
 }

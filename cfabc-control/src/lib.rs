@@ -24,9 +24,12 @@
 
 mod alloc;
 mod controller;
+#[cfg(test)]
+mod dd;
 mod error;
 mod laws;
 mod params;
+mod portable;
 
 pub use controller::{ChannelOutputs, ChannelStates, ControlOutputs, Controller, Measurements};
 pub use error::ControlError;
