@@ -236,6 +236,7 @@ pub struct Controller {
     initialized: bool,
     outputs: ControlOutputs,
     scratch: Scratch,
+    last_substeps: u64,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -601,6 +602,37 @@ struct RkBuffers<'a> {
 /// left to run for hours.
 const MAX_SUBSTEPS: f64 = 1e7;
 
+/// How a communication step of length `h` from `t` is cut: `full` internal
+/// steps of `step`, then one last of `last = h - full * step`, so that the
+/// substeps add up to `h` exactly whatever `h` is (0.37 ms: one of 0.37 ms;
+/// 2.37 ms: two full and one of 0.37 ms).
+///
+/// `h` is the span between two rounded clocks (the runtime integrates from
+/// its own time to the master's `t + h`), so a master stepping by exactly
+/// `step` hands over `step` give or take a few ulp of `t`: from t = 8 s those
+/// exceed the relative 1e-12 that used to be allowed, and every step that came
+/// out long took a second RK4 substep of about 1e-15 s. A remainder within
+/// that rounding of a whole number of steps is therefore not a substep of its
+/// own but stretches (or shortens) the last one by at most a few ulp of `t`.
+/// `ratio = h / step` must be below [`MAX_SUBSTEPS`].
+fn substeps(t: f64, h: f64, step: f64) -> (u64, f64) {
+    let ratio = h / step;
+    // Each rounded clock is off by half an ulp of its value, at most
+    // EPSILON / 2 of it; four of those cover both ends of the span and the
+    // master's own rounding of t. The relative term covers the rounding of
+    // h / step and of full * step. The cap keeps a coarse clock (t near 1e12
+    // with a 1 us step) from merging whole steps.
+    let slack = (4.0 * f64::EPSILON * (t.abs() + h) / step + 1e-12 * ratio).min(0.5);
+    let target = ratio - slack;
+    // ceil(target) without a libm call; exact, as target < 1e7.
+    let mut count = target as u64;
+    if (count as f64) < target {
+        count += 1;
+    }
+    let full = count.max(1) - 1;
+    (full, h - full as f64 * step)
+}
+
 impl Controller {
     pub fn new(params: ControllerParams) -> Result<Self, ControlError> {
         let core = Core::new(params)?;
@@ -612,6 +644,7 @@ impl Controller {
             outputs: ControlOutputs::default(),
             scratch,
             core,
+            last_substeps: 0,
         })
     }
 
@@ -624,6 +657,7 @@ impl Controller {
         self.state.fill(0.0);
         self.initialized = false;
         self.outputs = ControlOutputs::default();
+        self.last_substeps = 0;
     }
 
     /// Reads measurements taken at time `t`, computes the command (available
@@ -696,15 +730,10 @@ impl Controller {
         }
 
         let step = core.params.step;
-        // Full internal steps, then one exact shorter (or equal) last one,
-        // so the controller lands on t + h whatever h is.
-        let full = (ratio * (1.0 - 1e-12)).floor();
-        let last = h - full * step;
+        let (full, last) = substeps(t, h, step);
         let mut bufs = RkBuffers { acc, tmp, k };
-        let mut i = 0.0;
-        while i < full {
+        for _ in 0..full {
             rk4(core, &held, basis, next, &mut bufs, step);
-            i += 1.0;
         }
         rk4(core, &held, basis, next, &mut bufs, last);
 
@@ -720,7 +749,15 @@ impl Controller {
         std::mem::swap(&mut self.state, &mut self.scratch.next);
         self.outputs = outputs;
         self.initialized = true;
+        self.last_substeps = full + 1;
         Ok(())
+    }
+
+    /// RK4 substeps the last successful [`Controller::step`] took; 0 before the first
+    /// step, after [`Controller::reset`] and in a deserialized controller (the count is
+    /// diagnostic, not state, so it is not saved).
+    pub fn last_substeps(&self) -> u64 {
+        self.last_substeps
     }
 
     fn check_inputs(&self, t: f64, meas: &Measurements) -> Result<(), ControlError> {

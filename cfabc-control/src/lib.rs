@@ -12,7 +12,8 @@
 //! The controller is sampled-data: [`Controller::step`] reads measurements
 //! at `t`, computes and holds the forces over `[t, t + h]` and integrates
 //! its internal states to `t + h` with classical RK4 at a fixed internal
-//! step `controller.step` (the last substep shortened to land on `t + h`).
+//! step `controller.step` (the last substep shortened to land on `t + h`,
+//! or stretched by the few ulp of `t` that the clocks' rounding put on `h`).
 //!
 //! Parameter names in errors are the FMI names: `nominal.mass`,
 //! `nominal.Iy`, `nominal.Ix`, `nominal.lx[i]`, `nominal.ly[i]`,

@@ -487,6 +487,96 @@ fn last_substep_is_exact() {
     }
 }
 
+/// Drives a controller the way the FMI runtime does: the master's clock is
+/// `t0 + k h` (or `t += h`), the FMU's clock is where the last step ended, and
+/// the model is asked to integrate from the FMU's clock to the master's
+/// `t + h`. Returns the substeps taken over `steps` steps.
+fn substeps_under_a_master(step: f64, h: f64, t0: f64, accumulate: bool, steps: usize) -> u64 {
+    let mut ctl = Controller::new(ControllerParams {
+        step,
+        ..ControllerParams::default()
+    })
+    .unwrap();
+    let (mut master, mut fmu_time) = (t0, t0);
+    let mut total = 0;
+    for k in 0..steps {
+        let end = master + h;
+        ctl.step(fmu_time, end - fmu_time, &meas_at(master - t0)).unwrap();
+        total += ctl.last_substeps();
+        fmu_time = end;
+        master = if accumulate {
+            master + h
+        } else {
+            t0 + (k + 1) as f64 * h
+        };
+    }
+    total
+}
+
+#[test]
+fn a_whole_number_of_internal_steps_takes_exactly_that_many_substeps() {
+    // From t = 8 s on, rounding made about a quarter of 1 ms steps come out a
+    // few ulp long, and each of those took a second substep of ~1e-15 s.
+    let n = 20_000;
+    for t0 in [0.0, 8.0, 1e3, 1e6] {
+        for accumulate in [false, true] {
+            let got = substeps_under_a_master(1e-3, 1e-3, t0, accumulate, n);
+            assert_eq!(got, n as u64, "t0 = {t0}, accumulate = {accumulate}");
+        }
+    }
+    // A multiple of the internal step: 5 substeps per step.
+    for t0 in [0.0, 1e6] {
+        assert_eq!(
+            substeps_under_a_master(1e-3, 5e-3, t0, false, 2_000),
+            10_000,
+            "t0 = {t0}"
+        );
+    }
+    // The fine internal step of the convergence test, at 1e6 s.
+    assert_eq!(substeps_under_a_master(1e-5, 1e-3, 1e6, true, 200), 20_000);
+}
+
+#[test]
+fn a_remainder_is_its_own_substep_and_the_step_lands_exactly() {
+    // 0.37 ms: one substep of exactly h (the test above compares it with a
+    // controller whose internal step is h); 2.37 ms: two full and one short.
+    // A passive controller with the zero reference integrates only the LESO
+    // on held inputs, so one step of 2.37 ms must equal 1 ms, 1 ms and the
+    // remainder taken one by one, bit for bit: the substeps add up to h.
+    let passive = || Controller::new(params(Mode::Passive)).unwrap();
+    let m = meas_at(0.4);
+    let mut one = passive();
+    one.step(0.0, 0.37e-3, &m).unwrap();
+    assert_eq!(one.last_substeps(), 1);
+
+    let h = 2.37e-3;
+    let mut whole = passive();
+    whole.step(0.0, h, &m).unwrap();
+    assert_eq!(whole.last_substeps(), 3);
+    let mut split = passive();
+    for (t, dt) in [(0.0, 1e-3), (1e-3, 1e-3), (2e-3, h - 2e-3)] {
+        split.step(t, dt, &m).unwrap();
+        assert_eq!(split.last_substeps(), 1);
+    }
+    for c in 0..3 {
+        assert_eq!(whole.channel_states(c), split.channel_states(c), "channel {c}");
+    }
+    // And it did move: the LESO tracks the held measurement.
+    assert_ne!(whole.channel_states(0).unwrap().z2, 0.0);
+
+    // A remainder the master asked for (1e-9 s at t = 0, far above the
+    // clock's rounding) is integrated, not merged.
+    let mut ctl = passive();
+    ctl.step(0.0, 1e-3 + 1e-9, &m).unwrap();
+    assert_eq!(ctl.last_substeps(), 2);
+    // Not counted before the first step, after a reset, nor saved.
+    assert_eq!(passive().last_substeps(), 0);
+    let restored: Controller = postcard::from_bytes(&postcard::to_allocvec(&ctl).unwrap()).unwrap();
+    assert_eq!(restored.last_substeps(), 0);
+    ctl.reset();
+    assert_eq!(ctl.last_substeps(), 0);
+}
+
 #[test]
 fn state_survives_clone_and_serialization() {
     let mut ctl = Controller::new(params(Mode::Cfabc)).unwrap();

@@ -395,6 +395,19 @@ impl Plant {
     /// `external_road` is used (held over the step) when `road.source` is
     /// External. On error the plant is unchanged.
     pub fn step(&mut self, h: f64, forces: &[f64; 4], external_road: &[RoadPoint; 4]) -> Result<(), PlantError> {
+        self.counted_step(h, forces, external_road).map(|_| ())
+    }
+
+    /// [`Plant::step`], returning the number of RK4 substeps it took (solver
+    /// steps, plus the splits at road kinks and the load time). The count is
+    /// a diagnostic for tests and benchmarks, so it is returned rather than
+    /// kept: the plant's state, equality and saved form do not change.
+    pub fn counted_step(
+        &mut self,
+        h: f64,
+        forces: &[f64; 4],
+        external_road: &[RoadPoint; 4],
+    ) -> Result<u64, PlantError> {
         let t_start = self.time;
         let bad_step = |reason: String| PlantError::InvalidStep {
             h,
@@ -473,12 +486,12 @@ impl Plant {
             forces,
             &held,
         ) {
-            Ok((state, road)) => {
+            Ok((state, road, substeps)) => {
                 self.state = state;
                 self.road = road;
                 self.forces = *forces;
                 self.time = t_end;
-                Ok(())
+                Ok(substeps)
             }
             Err(e) => {
                 if use_generator {
@@ -611,8 +624,9 @@ fn integrate(
     t_end: f64,
     forces: &[f64; 4],
     held: &[RoadPoint; 4],
-) -> Result<([f64; 14], [RoadPoint; 4]), PlantError> {
+) -> Result<([f64; 14], [RoadPoint; 4], u64), PlantError> {
     let tol = SNAP * c.dt;
+    let mut substeps = 0;
     let merge = KINK_MERGE * generator.sample_step();
     let mut ta = t_start;
     loop {
@@ -658,8 +672,9 @@ fn integrate(
         let w = hs / 6.0;
         s = std::array::from_fn(|i| s[i] + w * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]));
         check_state(c, &s, tb)?;
+        substeps += 1;
         if tb == t_end {
-            return Ok((s, rb));
+            return Ok((s, rb, substeps));
         }
         ta = tb;
     }
