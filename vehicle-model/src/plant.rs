@@ -4,9 +4,9 @@ use nalgebra::{Matrix3, Matrix3x4, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::PlantError;
+use crate::names;
 use crate::params::{PlantParams, RoadSource};
 use crate::road::{RoadGenerator, RoadPoint, SNAP};
-use crate::{names, portable};
 
 /// Most solver steps one `step` call may take: beyond that the call would
 /// run for seconds to minutes, which to a master looks like a hang.
@@ -625,15 +625,21 @@ fn integrate(
     forces: &[f64; 4],
     held: &[RoadPoint; 4],
 ) -> Result<([f64; 14], [RoadPoint; 4], u64), PlantError> {
-    let tol = SNAP * c.dt;
+    // A boundary within `tol` of another counts as the same, so rounding never
+    // creates a sliver step. Beyond SNAP solver steps it must also cover the
+    // clock's resolution: the span the master's rounded clocks hand over is off
+    // by a few ulp of t, which pass 1e-6 of a 0.1 ms solver step from t = 2^20 s.
+    let tol = (SNAP * c.dt).max(4.0 * f64::EPSILON * t_end.abs());
     let mut substeps = 0;
     let merge = KINK_MERGE * generator.sample_step();
     let mut ta = t_start;
+    // Index of the next solver grid point (relative to the step start),
+    // counted rather than recomputed from the rounded `ta`: recomputing it
+    // from a `ta` a few ulp short of a grid point found that point again.
+    let mut k = 1.0;
     loop {
-        // Solver grid relative to the step start; a boundary within `tol`
-        // of `ta` counts as passed, so rounding never creates a sliver step.
-        let k = portable::floor((ta - t_start) * c.inv_dt + SNAP) + 1.0;
-        let mut tb = t_start + k * c.dt;
+        let grid = t_start + k * c.dt;
+        let mut tb = grid;
         if use_generator {
             // Masters' clocks drift off the road grid (t += h rounds), so a
             // kink can sit a hair from a substep end. Splitting there would
@@ -675,6 +681,10 @@ fn integrate(
         substeps += 1;
         if tb == t_end {
             return Ok((s, rb, substeps));
+        }
+        // A kink or the load time within `tol` of the grid point passes it too.
+        if grid - tb <= tol {
+            k += 1.0;
         }
         ta = tb;
     }

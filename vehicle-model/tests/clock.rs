@@ -1,7 +1,7 @@
 //! The solver substeps under a master's rounded clock: a communication step
 //! that is a whole number of solver steps takes exactly that many (plus the
-//! splits at road kinks, which do not depend on the clock's rounding), at any
-//! time up to 1e6 s, and the plant ends exactly on the master's t + h.
+//! splits at road kinks, which do not depend on the clock's rounding), from
+//! t = 0 to 3e7 s, and the plant ends exactly on the master's t + h.
 
 mod common;
 
@@ -32,8 +32,11 @@ fn substeps_under_a_master(params: PlantParams, h: f64, t0: f64, accumulate: boo
 
 #[test]
 fn whole_solver_steps_take_exactly_that_many_substeps() {
+    // From 2^20 s on, a few ulp of t pass 1e-6 of a 0.1 ms solver step: the
+    // grid index recomputed from the rounded clock then found the same grid
+    // point again and the step ended in one long substep (3 instead of 10).
     let n = 20_000;
-    for t0 in [0.0, 8.0, 1e3, 1e6] {
+    for t0 in [0.0, 8.0, 1e3, 1e6, 1.3e6, 3e7] {
         for accumulate in [false, true] {
             let flat = substeps_under_a_master(flat_params(0.4), 1e-3, t0, accumulate, n);
             assert_eq!(flat, n as u64, "flat road, t0 = {t0}, accumulate = {accumulate}");
