@@ -4,7 +4,7 @@
 
 use crate::locate::{self, CONTROLLER, PLANT};
 use crate::logger::{callback_functions, Callbacks, LogRecord, LogSink};
-use crate::master::{AnyFmu, AnyInstance, FmuState, Instantiation, RawStateCall, State, Version};
+use crate::master::{AnyFmu, AnyInstance, CStrings, FmuState, Instantiation, RawStateCall, State, Version};
 use crate::md::ModelDescription;
 use crate::status::Status;
 use fmi_sys::fmi2 as h;
@@ -261,6 +261,7 @@ impl AnyFmu for Fmu {
     type Instance = Instance;
     const VERSION: Version = Version::Fmi2;
     const TOKEN_NAME: &'static str = "GUID";
+    const LOG_FORMAT: &'static str = "%s";
 
     fn plant() -> &'static Fmu {
         plant()
@@ -474,15 +475,11 @@ impl AnyInstance for Instance {
     }
 
     fn set_debug_logging(&self, on: bool, categories: &[&str]) -> Status {
-        let owned: Vec<CString> = categories
-            .iter()
-            .map(|c| CString::new(*c).expect("no NUL in categories"))
-            .collect();
-        let pointers: Vec<h::fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
-        // SAFETY: `pointers` holds `categories.len()` valid strings for the call.
+        let categories = CStrings::new(categories);
+        // SAFETY: `categories` holds its len() valid strings for the call.
         Status(unsafe {
             self.api()
-                .fmi2SetDebugLogging(self.c, on as h::fmi2Boolean, pointers.len(), pointers.as_ptr())
+                .fmi2SetDebugLogging(self.c, on as h::fmi2Boolean, categories.len(), categories.as_ptr())
         })
     }
 

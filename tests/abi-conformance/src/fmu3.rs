@@ -8,7 +8,7 @@ use crate::locate::{CONTROLLER, PLANT};
 use crate::locate3::{self, PLATFORM};
 use crate::logger::{Callbacks, LogRecord, LogSink};
 use crate::logger3::{capture_log_message, instance_environment};
-use crate::master::{AnyFmu, AnyInstance, FmuState, Instantiation, Op, RawStateCall, State, Version};
+use crate::master::{AnyFmu, AnyInstance, CStrings, FmuState, Instantiation, Op, RawStateCall, State, Version};
 use crate::md::ModelDescription;
 use crate::status::Status;
 use fmi_sys::fmi2::Fmi2Binding;
@@ -282,6 +282,7 @@ impl AnyFmu for Fmu3 {
     type Instance = Instance3;
     const VERSION: Version = Version::Fmi3;
     const TOKEN_NAME: &'static str = "instantiationToken";
+    const LOG_FORMAT: &'static str = "";
 
     fn plant() -> &'static Fmu3 {
         plant3()
@@ -469,15 +470,11 @@ impl AnyInstance for Instance3 {
     }
 
     fn set_debug_logging(&self, on: bool, categories: &[&str]) -> Status {
-        let owned: Vec<CString> = categories
-            .iter()
-            .map(|c| CString::new(*c).expect("no NUL in categories"))
-            .collect();
-        let pointers: Vec<h::fmi3String> = owned.iter().map(|c| c.as_ptr()).collect();
-        // SAFETY: `pointers` holds `categories.len()` valid strings for the call.
+        let categories = CStrings::new(categories);
+        // SAFETY: `categories` holds its len() valid strings for the call.
         Status(unsafe {
             self.api()
-                .fmi3SetDebugLogging(self.c, on, pointers.len(), pointers.as_ptr())
+                .fmi3SetDebugLogging(self.c, on, categories.len(), categories.as_ptr())
         })
     }
 

@@ -382,6 +382,52 @@ impl Function3 {
         Some(Status(unsafe { self.raw(fmu, ptr::null_mut(), 1) }))
     }
 
+    /// This getter or setter of a type without variables ([`Function3::ABSENT_GETTERS`],
+    /// [`Function3::ABSENT_SETTERS`]) on `c` with `n` references at `vr` and `n_values`
+    /// values at `values` (8-byte elements, enough for any of these types; NULL allowed)
+    /// and Binary's value sizes at `sizes`.
+    ///
+    /// # Safety
+    /// `c` is NULL or a live instance of `api`'s FMU; `vr` is NULL or holds `n`
+    /// references; `values` and `sizes` are NULL or hold max(n, n_values) elements.
+    #[allow(clippy::too_many_arguments)] // the C function's arguments, and which one
+    pub unsafe fn call_absent(
+        self,
+        api: &h::Fmi3Binding,
+        c: h::fmi3Instance,
+        vr: *const u32,
+        n: usize,
+        values: *mut u64,
+        sizes: *mut usize,
+        n_values: usize,
+    ) -> u32 {
+        let (v, m) = (values, n_values);
+        // SAFETY: per this function's contract.
+        unsafe {
+            match self {
+                F::GetFloat32 => api.fmi3GetFloat32(c, vr, n, v as *mut f32, m),
+                F::GetInt8 => api.fmi3GetInt8(c, vr, n, v as *mut i8, m),
+                F::GetUInt8 => api.fmi3GetUInt8(c, vr, n, v as *mut u8, m),
+                F::GetInt16 => api.fmi3GetInt16(c, vr, n, v as *mut i16, m),
+                F::GetUInt16 => api.fmi3GetUInt16(c, vr, n, v as *mut u16, m),
+                F::GetUInt32 => api.fmi3GetUInt32(c, vr, n, v as *mut u32, m),
+                F::GetInt64 => api.fmi3GetInt64(c, vr, n, v as *mut i64, m),
+                F::GetUInt64 => api.fmi3GetUInt64(c, vr, n, v, m),
+                F::GetBinary => api.fmi3GetBinary(c, vr, n, sizes, v as *mut h::fmi3Binary, m),
+                F::SetFloat32 => api.fmi3SetFloat32(c, vr, n, v as *const f32, m),
+                F::SetInt8 => api.fmi3SetInt8(c, vr, n, v as *const i8, m),
+                F::SetUInt8 => api.fmi3SetUInt8(c, vr, n, v as *const u8, m),
+                F::SetInt16 => api.fmi3SetInt16(c, vr, n, v as *const i16, m),
+                F::SetUInt16 => api.fmi3SetUInt16(c, vr, n, v as *const u16, m),
+                F::SetUInt32 => api.fmi3SetUInt32(c, vr, n, v as *const u32, m),
+                F::SetInt64 => api.fmi3SetInt64(c, vr, n, v as *const i64, m),
+                F::SetUInt64 => api.fmi3SetUInt64(c, vr, n, v, m),
+                F::SetBinary => api.fmi3SetBinary(c, vr, n, sizes, v as *const h::fmi3Binary, m),
+                other => panic!("{other:?} is not a getter or setter of a type without variables"),
+            }
+        }
+    }
+
     /// The raw call of this function on `c` with `n` (0 or 1) value references and values
     /// and otherwise valid arrays and slots (a valid-looking but unknown FMU state). Used
     /// with a NULL instance, for the functions the well-formed calls make raw, and by the
@@ -395,12 +441,9 @@ impl Function3 {
         let vr = [fmu.md.variables.first().map_or(0, |v| v.value_reference)];
         let vr = vr.as_ptr();
         let mut float64 = [0.0f64];
-        let mut float32 = [0.0f32];
-        let (mut i8v, mut u8v, mut i16v, mut u16v) = ([0i8], [0u8], [0i16], [0u16]);
-        let (mut i32v, mut u32v, mut i64v, mut u64v) = ([0i32], [0u32], [0i64], [0u64]);
+        let (mut i32v, mut u32v, mut u64v) = ([0i32], [0u32], [0u64]);
         let mut boolean = [false];
         let mut string: [h::fmi3String; 1] = [c"".as_ptr()];
-        let mut binary: [h::fmi3Binary; 1] = [ptr::null()];
         let mut size = [0usize];
         let mut qualifier = [0 as h::fmi3IntervalQualifier];
         let mut kind = [0 as h::fmi3DependencyKind];
@@ -427,33 +470,33 @@ impl Function3 {
                 F::EnterEventMode => api.fmi3EnterEventMode(c),
                 F::Terminate => api.fmi3Terminate(c),
                 F::Reset => api.fmi3Reset(c),
-                F::GetFloat32 => api.fmi3GetFloat32(c, vr, n, float32.as_mut_ptr(), n),
+                F::GetFloat32
+                | F::GetInt8
+                | F::GetUInt8
+                | F::GetInt16
+                | F::GetUInt16
+                | F::GetUInt32
+                | F::GetInt64
+                | F::GetUInt64
+                | F::GetBinary
+                | F::SetFloat32
+                | F::SetInt8
+                | F::SetUInt8
+                | F::SetInt16
+                | F::SetUInt16
+                | F::SetUInt32
+                | F::SetInt64
+                | F::SetUInt64
+                | F::SetBinary => self.call_absent(api, c, vr, n, u64v.as_mut_ptr(), size.as_mut_ptr(), n),
                 F::GetFloat64 => api.fmi3GetFloat64(c, vr, n, p64, n),
-                F::GetInt8 => api.fmi3GetInt8(c, vr, n, i8v.as_mut_ptr(), n),
-                F::GetUInt8 => api.fmi3GetUInt8(c, vr, n, u8v.as_mut_ptr(), n),
-                F::GetInt16 => api.fmi3GetInt16(c, vr, n, i16v.as_mut_ptr(), n),
-                F::GetUInt16 => api.fmi3GetUInt16(c, vr, n, u16v.as_mut_ptr(), n),
                 F::GetInt32 => api.fmi3GetInt32(c, vr, n, i32v.as_mut_ptr(), n),
-                F::GetUInt32 => api.fmi3GetUInt32(c, vr, n, u32v.as_mut_ptr(), n),
-                F::GetInt64 => api.fmi3GetInt64(c, vr, n, i64v.as_mut_ptr(), n),
-                F::GetUInt64 => api.fmi3GetUInt64(c, vr, n, u64v.as_mut_ptr(), n),
                 F::GetBoolean => api.fmi3GetBoolean(c, vr, n, boolean.as_mut_ptr(), n),
                 F::GetString => api.fmi3GetString(c, vr, n, string.as_mut_ptr(), n),
-                F::GetBinary => api.fmi3GetBinary(c, vr, n, size.as_mut_ptr(), binary.as_mut_ptr(), n),
                 F::GetClock => api.fmi3GetClock(c, vr, n, boolean.as_mut_ptr()),
-                F::SetFloat32 => api.fmi3SetFloat32(c, vr, n, float32.as_ptr(), n),
                 F::SetFloat64 => api.fmi3SetFloat64(c, vr, n, float64.as_ptr(), n),
-                F::SetInt8 => api.fmi3SetInt8(c, vr, n, i8v.as_ptr(), n),
-                F::SetUInt8 => api.fmi3SetUInt8(c, vr, n, u8v.as_ptr(), n),
-                F::SetInt16 => api.fmi3SetInt16(c, vr, n, i16v.as_ptr(), n),
-                F::SetUInt16 => api.fmi3SetUInt16(c, vr, n, u16v.as_ptr(), n),
                 F::SetInt32 => api.fmi3SetInt32(c, vr, n, i32v.as_ptr(), n),
-                F::SetUInt32 => api.fmi3SetUInt32(c, vr, n, u32v.as_ptr(), n),
-                F::SetInt64 => api.fmi3SetInt64(c, vr, n, i64v.as_ptr(), n),
-                F::SetUInt64 => api.fmi3SetUInt64(c, vr, n, u64v.as_ptr(), n),
                 F::SetBoolean => api.fmi3SetBoolean(c, vr, n, boolean.as_ptr(), n),
                 F::SetString => api.fmi3SetString(c, vr, n, string.as_ptr(), n),
-                F::SetBinary => api.fmi3SetBinary(c, vr, n, size.as_ptr(), binary.as_ptr(), n),
                 F::SetClock => api.fmi3SetClock(c, vr, n, boolean.as_ptr()),
                 F::GetNumberOfVariableDependencies => {
                     api.fmi3GetNumberOfVariableDependencies(c, *vr, size.as_mut_ptr())

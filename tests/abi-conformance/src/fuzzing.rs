@@ -24,8 +24,8 @@
 //! AArch64 test binary). An abort or a hang (the watchdog aborts) then ends the whole run
 //! instead of one case, which still fails it.
 
-use crate::logger::stray_records;
-use crate::master::{AnyFmu, AnyInstance, FmuState, RawStateCall, State, Version};
+use crate::logger::{stray_records, Callbacks, LogRecord, DECLARED_CATEGORIES};
+use crate::master::{AnyFmu, AnyInstance, CStrings, FmuState, RawStateCall, State, Version};
 use crate::md::Kind;
 use crate::status::Status;
 use crate::STEP;
@@ -617,6 +617,56 @@ impl<F: AnyFmu> Runner<F> {
             }
         };
         Ok(Some(status))
+    }
+
+    /// The categories of a SetDebugLogging call and the array pointer it passes (NULL if
+    /// `ptr` says so).
+    pub fn categories(categories: &[&str], ptr: Ptr) -> (CStrings, bool) {
+        (CStrings::new(categories), ptr == Ptr::Valid)
+    }
+
+    /// After SetDebugLogging: switching logging off may switch error and discard lines
+    /// off too (the FMU's choice), so they are no longer required.
+    pub fn logging_switched(&mut self, status: Status, on: bool) {
+        if status == Status::OK && !on {
+            self.errors_logged = false;
+            self.discards_logged = false;
+        }
+    }
+
+    /// The communication point a DoStep passes.
+    pub fn point(&self, t: &TimeArg) -> f64 {
+        let now = self.time();
+        match t {
+            TimeArg::Current => now,
+            TimeArg::Offset(d) => now + d,
+            TimeArg::Raw(x) => *x,
+        }
+    }
+
+    /// The log of a refused instantiation: well formed, and with an error line if the
+    /// master passed the capturing logger.
+    pub fn check_refused_instantiation(
+        &self,
+        log: &[LogRecord],
+        callbacks: Callbacks,
+        what: &str,
+    ) -> Result<(), TestCaseError> {
+        for record in log {
+            prop_assert_eq!(&record.format, F::LOG_FORMAT, "{}: {:?}", what, record);
+            prop_assert!(
+                DECLARED_CATEGORIES.contains(&record.category.as_str()),
+                "{what}: {record:?}"
+            );
+        }
+        if callbacks == Callbacks::Capture {
+            prop_assert!(
+                log.iter().any(|record| record.status == Status::ERROR),
+                "{}: {what}: NULL without an error line",
+                self.fmu.model_identifier()
+            );
+        }
+        Ok(())
     }
 
     /// The vr pointer and nvr for an array call: nvr = vrs.len() unless every array is

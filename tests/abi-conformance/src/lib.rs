@@ -34,7 +34,7 @@ pub use fmu3::{controller3, plant3, Fmu3, Instance3, Options3, StepOutcome};
 pub use functions::Function;
 pub use functions3::Function3;
 pub use logger::{stray_records, Callbacks, LogRecord, LogSink, DECLARED_CATEGORIES};
-pub use master::{AnyFmu, AnyInstance, FmuState, Instantiation, Op, RawStateCall, State, Version};
+pub use master::{AnyFmu, AnyInstance, CStrings, FmuState, Instantiation, Op, RawStateCall, State, Version};
 pub use md::{Kind, ModelDescription, Variable};
 pub use status::Status;
 

@@ -135,6 +135,40 @@ pub struct Instantiation<'a> {
     pub logging_on: bool,
 }
 
+/// NUL-terminated copies of `items` and the array of their pointers, for the
+/// `const char* const[]` arguments (the categories of SetDebugLogging).
+pub struct CStrings {
+    _owned: Vec<std::ffi::CString>,
+    pointers: Vec<*const std::ffi::c_char>,
+}
+
+impl CStrings {
+    pub fn new(items: &[&str]) -> CStrings {
+        let owned: Vec<std::ffi::CString> = items
+            .iter()
+            .map(|s| std::ffi::CString::new(*s).expect("no NUL in test strings"))
+            .collect();
+        let pointers = owned.iter().map(|s| s.as_ptr()).collect();
+        CStrings {
+            _owned: owned,
+            pointers,
+        }
+    }
+
+    /// The array, valid while `self` lives.
+    pub fn as_ptr(&self) -> *const *const std::ffi::c_char {
+        self.pointers.as_ptr()
+    }
+
+    pub fn len(&self) -> usize {
+        self.pointers.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pointers.is_empty()
+    }
+}
+
 /// One call of the FMU-state functions with raw arguments (any pointer may be NULL or
 /// made up), for [`AnyFmu::state_call`].
 #[derive(Debug, Clone, Copy)]
@@ -158,6 +192,9 @@ pub trait AnyFmu: Sync + Sized + 'static {
     const VERSION: Version;
     /// What the version calls the token the master passes: "GUID" or "instantiationToken".
     const TOKEN_NAME: &'static str;
+    /// The format of every log record: "%s" (FMI 2.0, from our runtime); FMI 3.0's
+    /// `logMessage` has none (empty).
+    const LOG_FORMAT: &'static str;
 
     fn plant() -> &'static Self;
     fn controller() -> &'static Self;

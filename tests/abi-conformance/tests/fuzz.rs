@@ -16,7 +16,6 @@ use abi_conformance::fuzzing::*;
 use abi_conformance::*;
 use proptest::prelude::*;
 use proptest::sample::select;
-use std::ffi::CString;
 use std::ptr;
 
 // ---------------------------------------------------------------------------------------
@@ -206,19 +205,11 @@ fn run(r: &mut Runner<Fmu>, call: &Call) -> Result<(), TestCaseError> {
             categories,
             categories_ptr,
         } => {
-            let owned: Vec<CString> = categories.iter().map(|s| CString::new(*s).expect("no NUL")).collect();
-            let pointers: Vec<h::fmi2String> = owned.iter().map(|s| s.as_ptr()).collect();
-            let p = if *categories_ptr == Ptr::Valid {
-                pointers.as_ptr()
-            } else {
-                ptr::null()
-            };
-            // SAFETY: `p` is NULL or holds pointers.len() valid strings.
-            let s = Status(unsafe { api.fmi2SetDebugLogging(c, *on, pointers.len(), p) });
-            if s == Status::OK && *on == 0 {
-                r.errors_logged = false;
-                r.discards_logged = false;
-            }
+            let (list, valid) = Runner::<Fmu>::categories(categories, *categories_ptr);
+            let p = if valid { list.as_ptr() } else { ptr::null() };
+            // SAFETY: `p` is NULL or holds list.len() valid strings.
+            let s = Status(unsafe { api.fmi2SetDebugLogging(c, *on, list.len(), p) });
+            r.logging_switched(s, *on != 0);
             s
         }
         Call::Instantiate(args) => return instantiate(r, args),
@@ -336,12 +327,7 @@ fn run(r: &mut Runner<Fmu>, call: &Call) -> Result<(), TestCaseError> {
             None => return Ok(()),
         },
         Call::DoStep { t, h, no_set_prior } => {
-            let now = r.time();
-            let t = match t {
-                TimeArg::Current => now,
-                TimeArg::Offset(d) => now + d,
-                TimeArg::Raw(x) => *x,
-            };
+            let t = r.point(t);
             // SAFETY: plain values.
             let s = Status(unsafe { api.fmi2DoStep(c, t, *h, *no_set_prior) });
             if s == Status::OK {
@@ -462,20 +448,7 @@ fn instantiate(r: &mut Runner<Fmu>, args: &InstantiateArgs) -> Result<(), TestCa
             r.replace(inst, errors_logged, errors_logged && args.logging_on);
             Ok(())
         }
-        Err(log) => {
-            for r in &log {
-                prop_assert_eq!(&r.format, "%s");
-                prop_assert!(DECLARED_CATEGORIES.contains(&r.category.as_str()), "{r:?}");
-            }
-            if args.callbacks == Callbacks::Capture {
-                prop_assert!(
-                    log.iter().any(|r| r.status == Status::ERROR),
-                    "{}: NULL from fmi2Instantiate({args:?}) without an error line",
-                    r.fmu.model_identifier
-                );
-            }
-            Ok(())
-        }
+        Err(log) => r.check_refused_instantiation(&log, args.callbacks, &format!("fmi2Instantiate({args:?})")),
     }
 }
 

@@ -269,19 +269,11 @@ fn run(r: &mut Runner<Fmu3>, call: &Call) -> Result<(), TestCaseError> {
             categories,
             categories_ptr,
         } => {
-            let owned: Vec<CString> = categories.iter().map(|s| CString::new(*s).expect("no NUL")).collect();
-            let pointers: Vec<h::fmi3String> = owned.iter().map(|s| s.as_ptr()).collect();
-            let p = if *categories_ptr == Ptr::Valid {
-                pointers.as_ptr()
-            } else {
-                ptr::null()
-            };
-            // SAFETY: `p` is NULL or holds pointers.len() valid strings.
-            let s = Status(unsafe { api.fmi3SetDebugLogging(c, *on, pointers.len(), p) });
-            if s == Status::OK && !*on {
-                r.errors_logged = false;
-                r.discards_logged = false;
-            }
+            let (list, valid) = Runner::<Fmu3>::categories(categories, *categories_ptr);
+            let p = if valid { list.as_ptr() } else { ptr::null() };
+            // SAFETY: `p` is NULL or holds list.len() valid strings.
+            let s = Status(unsafe { api.fmi3SetDebugLogging(c, *on, list.len(), p) });
+            r.logging_switched(s, *on);
             s
         }
         Call::Instantiate(args) => return instantiate(r, args),
@@ -408,7 +400,20 @@ fn run(r: &mut Runner<Fmu3>, call: &Call) -> Result<(), TestCaseError> {
             let (vp, n) = r.arrays(a, &vrs);
             let gated = n == 0 && env_number("FUZZ3_ABSENT_N_VALUES", 0) == 0;
             let m = if gated { 0 } else { n_values_for(a, n, *nv) };
-            let s = absent(api, f, c, vp, n, a.value_ptr, m);
+            let (mut values, mut sizes) = ([0u64; BUFFER], [0usize; BUFFER]);
+            // SAFETY: `c` is NULL or live; `vp` as for the typed calls; the buffers are NULL
+            // or hold BUFFER >= max(n, m) elements.
+            let s = Status(unsafe {
+                f.call_absent(
+                    api,
+                    c,
+                    vp,
+                    n,
+                    or_null(a.value_ptr, values.as_mut_ptr()),
+                    sizes.as_mut_ptr(),
+                    m,
+                )
+            });
             check_n_values(&what, s, n, m)?;
             if n > 0 {
                 prop_assert_eq!(
@@ -441,12 +446,7 @@ fn run(r: &mut Runner<Fmu3>, call: &Call) -> Result<(), TestCaseError> {
             no_set_prior,
             outputs,
         } => {
-            let now = r.time();
-            let t = match t {
-                TimeArg::Current => now,
-                TimeArg::Offset(d) => now + d,
-                TimeArg::Raw(x) => *x,
-            };
+            let t = r.point(t);
             let (mut event, mut terminate, mut early) = (UNWRITTEN, UNWRITTEN, UNWRITTEN);
             let mut last = f64::NAN;
             let flag = |i: usize, b: &mut u8| or_null(outputs[i], b as *mut u8) as *mut bool;
@@ -542,50 +542,6 @@ fn check_time(what: &str, time: f64, master: f64) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-/// A getter or setter of a type without variables, raw; the value array (NULL if `p`
-/// says so) holds BUFFER elements.
-fn absent(
-    api: &h::Fmi3Binding,
-    f: Function3,
-    c: h::fmi3Instance,
-    vr: *const u32,
-    n: usize,
-    p: Ptr,
-    n_values: usize,
-) -> Status {
-    let mut bytes = [0u64; BUFFER];
-    let mut sizes = [0usize; BUFFER];
-    let mut binary: [h::fmi3Binary; BUFFER] = [ptr::null(); BUFFER];
-    let v = or_null(p, bytes.as_mut_ptr());
-    let (s, b) = (sizes.as_mut_ptr(), or_null(p, binary.as_mut_ptr()));
-    use Function3 as F;
-    // SAFETY: the value buffer is NULL or holds BUFFER 8-byte elements, enough for
-    // max(n, nValues) elements of any of these types; `vr` as for the typed calls.
-    Status(unsafe {
-        match f {
-            F::GetFloat32 => api.fmi3GetFloat32(c, vr, n, v as *mut f32, n_values),
-            F::GetInt8 => api.fmi3GetInt8(c, vr, n, v as *mut i8, n_values),
-            F::GetUInt8 => api.fmi3GetUInt8(c, vr, n, v as *mut u8, n_values),
-            F::GetInt16 => api.fmi3GetInt16(c, vr, n, v as *mut i16, n_values),
-            F::GetUInt16 => api.fmi3GetUInt16(c, vr, n, v as *mut u16, n_values),
-            F::GetUInt32 => api.fmi3GetUInt32(c, vr, n, v as *mut u32, n_values),
-            F::GetInt64 => api.fmi3GetInt64(c, vr, n, v as *mut i64, n_values),
-            F::GetUInt64 => api.fmi3GetUInt64(c, vr, n, v, n_values),
-            F::GetBinary => api.fmi3GetBinary(c, vr, n, s, b, n_values),
-            F::SetFloat32 => api.fmi3SetFloat32(c, vr, n, v as *const f32, n_values),
-            F::SetInt8 => api.fmi3SetInt8(c, vr, n, v as *const i8, n_values),
-            F::SetUInt8 => api.fmi3SetUInt8(c, vr, n, v as *const u8, n_values),
-            F::SetInt16 => api.fmi3SetInt16(c, vr, n, v as *const i16, n_values),
-            F::SetUInt16 => api.fmi3SetUInt16(c, vr, n, v as *const u16, n_values),
-            F::SetUInt32 => api.fmi3SetUInt32(c, vr, n, v as *const u32, n_values),
-            F::SetInt64 => api.fmi3SetInt64(c, vr, n, v as *const i64, n_values),
-            F::SetUInt64 => api.fmi3SetUInt64(c, vr, n, v, n_values),
-            F::SetBinary => api.fmi3SetBinary(c, vr, n, s, b as *const h::fmi3Binary, n_values),
-            other => unreachable!("{other:?} has variables"),
-        }
-    })
-}
-
 fn instantiate(r: &mut Runner<Fmu3>, args: &InstantiateArgs) -> Result<(), TestCaseError> {
     let token = match args.token {
         TokenArg::Valid => Some(r.fmu.md.guid.clone()),
@@ -623,17 +579,7 @@ fn instantiate(r: &mut Runner<Fmu3>, args: &InstantiateArgs) -> Result<(), TestC
         }
         Err(log) => {
             prop_assert!(must_fail, "{}: refused {args:?}: {log:?}", r.fmu.model_identifier);
-            for record in &log {
-                prop_assert!(DECLARED_CATEGORIES.contains(&record.category.as_str()), "{record:?}");
-            }
-            if args.callbacks == Callbacks::Capture {
-                prop_assert!(
-                    log.iter().any(|record| record.status == Status::ERROR),
-                    "{}: NULL from fmi3InstantiateCoSimulation({args:?}) without an error line",
-                    r.fmu.model_identifier
-                );
-            }
-            Ok(())
+            r.check_refused_instantiation(&log, args.callbacks, &format!("fmi3InstantiateCoSimulation({args:?})"))
         }
     }
 }

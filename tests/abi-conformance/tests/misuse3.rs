@@ -568,37 +568,19 @@ fn the_value_types_without_variables_refuse_an_n_values_other_than_n() {
 /// A raw call of the getter or setter `f` of a type without variables with `vrs` and
 /// `n_values` values (buffers of 8 elements).
 fn absent_call(inst: &Instance3, f: Function3, vrs: &[u32], n_values: usize) -> Status {
-    let (c, api, vr, n) = (inst.c(), inst.api(), vrs.as_ptr(), vrs.len());
-    assert!(n <= 8 && n_values <= 8);
-    let mut float32 = [0.0f32; 8];
-    let (mut i8v, mut u8v, mut i16v, mut u16v) = ([0i8; 8], [0u8; 8], [0i16; 8], [0u16; 8]);
-    let (mut u32v, mut i64v, mut u64v) = ([0u32; 8], [0i64; 8], [0u64; 8]);
-    let mut sizes = [0usize; 8];
-    let mut binary: [h::fmi3Binary; 8] = [ptr::null(); 8];
-    use Function3 as F;
-    // SAFETY: every buffer holds 8 >= max(n, nValues) elements.
+    assert!(vrs.len() <= 8 && n_values <= 8);
+    let (mut values, mut sizes) = ([0u64; 8], [0usize; 8]);
+    // SAFETY: a live instance; every buffer holds 8 >= max(n, nValues) elements.
     Status(unsafe {
-        match f {
-            F::GetFloat32 => api.fmi3GetFloat32(c, vr, n, float32.as_mut_ptr(), n_values),
-            F::GetInt8 => api.fmi3GetInt8(c, vr, n, i8v.as_mut_ptr(), n_values),
-            F::GetUInt8 => api.fmi3GetUInt8(c, vr, n, u8v.as_mut_ptr(), n_values),
-            F::GetInt16 => api.fmi3GetInt16(c, vr, n, i16v.as_mut_ptr(), n_values),
-            F::GetUInt16 => api.fmi3GetUInt16(c, vr, n, u16v.as_mut_ptr(), n_values),
-            F::GetUInt32 => api.fmi3GetUInt32(c, vr, n, u32v.as_mut_ptr(), n_values),
-            F::GetInt64 => api.fmi3GetInt64(c, vr, n, i64v.as_mut_ptr(), n_values),
-            F::GetUInt64 => api.fmi3GetUInt64(c, vr, n, u64v.as_mut_ptr(), n_values),
-            F::GetBinary => api.fmi3GetBinary(c, vr, n, sizes.as_mut_ptr(), binary.as_mut_ptr(), n_values),
-            F::SetFloat32 => api.fmi3SetFloat32(c, vr, n, float32.as_ptr(), n_values),
-            F::SetInt8 => api.fmi3SetInt8(c, vr, n, i8v.as_ptr(), n_values),
-            F::SetUInt8 => api.fmi3SetUInt8(c, vr, n, u8v.as_ptr(), n_values),
-            F::SetInt16 => api.fmi3SetInt16(c, vr, n, i16v.as_ptr(), n_values),
-            F::SetUInt16 => api.fmi3SetUInt16(c, vr, n, u16v.as_ptr(), n_values),
-            F::SetUInt32 => api.fmi3SetUInt32(c, vr, n, u32v.as_ptr(), n_values),
-            F::SetInt64 => api.fmi3SetInt64(c, vr, n, i64v.as_ptr(), n_values),
-            F::SetUInt64 => api.fmi3SetUInt64(c, vr, n, u64v.as_ptr(), n_values),
-            F::SetBinary => api.fmi3SetBinary(c, vr, n, sizes.as_ptr(), binary.as_ptr(), n_values),
-            other => panic!("{other:?} is not a getter or setter of a type without variables"),
-        }
+        f.call_absent(
+            inst.api(),
+            inst.c(),
+            vrs.as_ptr(),
+            vrs.len(),
+            values.as_mut_ptr(),
+            sizes.as_mut_ptr(),
+            n_values,
+        )
     })
 }
 
