@@ -186,11 +186,16 @@ pub fn fixed_parameters_cannot_be_set_after_initialization<F: AnyFmu>() {
                 }
                 _ => continue,
             };
+            let setter = match v.kind {
+                Kind::Real => Op::SetReal,
+                Kind::Integer => Op::SetInteger,
+                _ => Op::SetBoolean,
+            };
             assert_refused(
                 &inst,
                 status,
                 State::StepComplete,
-                &[&v.name, "after initialization"],
+                &[name::<F>(setter), &v.name, "after initialization"],
                 &v.name,
             );
             assert_eq!(before, after, "{}: {} changed although refused", inst.who(), v.name);
@@ -399,7 +404,7 @@ pub fn nan_and_infinite_inputs_are_refused_and_change_nothing<F: AnyFmu>() {
                     &inst,
                     s,
                     State::StepComplete,
-                    &[&v.name, "not a finite number"],
+                    &[name::<F>(Op::SetReal), &v.name, "not a finite number"],
                     &format!("{} = {bad}", v.name),
                 );
                 let (_, after) = inst.get_real(&[v.value_reference]);
@@ -426,13 +431,13 @@ pub fn nan_and_infinite_inputs_are_refused_and_change_nothing<F: AnyFmu>() {
 pub fn nan_parameters_are_refused_before_initialization<F: AnyFmu>() {
     for fmu in F::both() {
         let inst = fresh(fmu, State::Instantiated);
-        let name = if fmu.is_plant() { "body.mass" } else { "nominal.mass" };
-        let s = inst.set_real_by_name(name, f64::NAN);
+        let parameter = if fmu.is_plant() { "body.mass" } else { "nominal.mass" };
+        let s = inst.set_real_by_name(parameter, f64::NAN);
         assert_refused(
             &inst,
             s,
             State::Instantiated,
-            &[name, "not a finite number"],
+            &[name::<F>(Op::SetReal), parameter, "not a finite number"],
             "NaN parameter",
         );
     }
@@ -451,7 +456,18 @@ pub fn check_out_of_range_parameter<F: AnyFmu>(fmu: &'static F, name: &str, bad:
     };
     let s = set(&inst, bad);
     if s == Status::ERROR {
-        assert_refused(&inst, s, State::InitializationMode, &[name], &format!("{name} = {bad}"));
+        let setter = if v.kind == Kind::Real {
+            Op::SetReal
+        } else {
+            Op::SetInteger
+        };
+        assert_refused(
+            &inst,
+            s,
+            State::InitializationMode,
+            &[F::Instance::name_of(setter), name],
+            &format!("{name} = {bad}"),
+        );
     } else {
         assert_eq!(s, Status::OK, "{}: {name} = {bad}", inst.who());
         let s = inst.exit_initialization_mode();
