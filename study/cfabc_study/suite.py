@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
+import io
 import json
 import math
 import os
@@ -124,12 +126,26 @@ def _float(text: str | None) -> float | None:
         return None
 
 
-def read_fmu(path: Path) -> FmuInfo:
-    """The model description of an FMI 2.0 or 3.0 Co-Simulation FMU (SuiteError if it is not one)."""
+def fmu_bytes(path: Path) -> bytes:
     if not path.is_file():
         raise SuiteError(f"FMU not found: {path}")
     try:
-        with zipfile.ZipFile(path) as z:
+        return path.read_bytes()
+    except OSError as exc:
+        raise SuiteError(f"cannot read {path}: {exc}") from None
+
+
+def digest(data: bytes) -> str:
+    """A short SHA-256 of an FMU file, to tell builds apart in the report."""
+    return hashlib.sha256(data).hexdigest()[:12]
+
+
+def read_fmu(path: Path, data: bytes | None = None) -> FmuInfo:
+    """The model description of an FMI 2.0 or 3.0 Co-Simulation FMU (SuiteError if it is not
+    one), from ``data`` (the file's bytes) if given."""
+    try:
+        source = io.BytesIO(data) if data is not None else io.BytesIO(fmu_bytes(path))
+        with zipfile.ZipFile(source) as z:
             root = ET.fromstring(z.read("modelDescription.xml"))
     except (zipfile.BadZipFile, KeyError, ET.ParseError, OSError) as exc:
         raise SuiteError(f"cannot read {path} as an FMU: {exc}") from None
@@ -251,8 +267,9 @@ def builtin_controllers(path: Path) -> list[Controller]:
             for key, label, mode in BUILTIN]
 
 
-def external_controller(path: Path, taken: set[str]) -> Controller:
-    info = read_fmu(path)
+def external_controller(path: Path, data: bytes, taken: set[str]) -> Controller:
+    """The controller of ``data`` (the bytes of the FMU at ``path``), if it speaks the interface."""
+    info = read_fmu(path, data)
     reads, others = qualify_controller(info)
     base = re.sub(r"[^a-z0-9]+", "-", info.model_identifier.lower()).strip("-") or "controller"
     key, n = base, 2
@@ -350,21 +367,23 @@ def empty_row(task: Task) -> dict[str, Any]:
 
 
 def read_series(csv: Path):
-    import pandas as pd
+    """The runner's CSV as an Arrow table. The runner prints the shortest repr of each
+    double and Arrow's parser (fast_float) rounds correctly, so these are the run's values
+    to the bit; pandas' default parser may land an ulp off, and its exact mode is ten times
+    slower than Arrow (seconds per 20 s run)."""
+    import pyarrow.csv as pc
 
-    # round_trip: the runner prints the shortest repr of each double; the default fast
-    # parser may land one ulp off, and the series must be the run's values exactly.
-    return pd.read_csv(csv, float_precision="round_trip")
+    columns = [line for line in csv.open().readline().strip().split(",")]
+    types = {name: "float64" for name in columns}
+    return pc.read_csv(csv, convert_options=pc.ConvertOptions(column_types=types))
 
 
-def write_series(series, path: Path) -> None:
-    import pyarrow as pa
+def write_series(table, path: Path) -> None:
     import pyarrow.parquet as pq
 
     # Byte-stream split (without dictionaries) lets zstd find the redundancy in the
     # doubles' exponent bytes: a quarter smaller than plain zstd, and lossless.
-    pq.write_table(pa.Table.from_pandas(series, preserve_index=False), path, compression="zstd",
-                   use_dictionary=False, use_byte_stream_split=True)
+    pq.write_table(table, path, compression="zstd", use_dictionary=False, use_byte_stream_split=True)
 
 
 def run_task(task: Task, settings: Settings) -> dict[str, Any]:
@@ -382,10 +401,10 @@ def run_task(task: Task, settings: Settings) -> dict[str, Any]:
                 lines = (proc.stderr or proc.stdout).strip().splitlines()
                 row.update(parse_failure(lines[-1] if lines else f"cosim-run exited with {proc.returncode}"))
             else:
-                series = read_series(csv)
-                write_series(series, Path(settings.series_dir) / task.series_name)
+                table = read_series(csv)
+                write_series(table, Path(settings.series_dir) / task.series_name)
                 row["series"] = task.series_name
-                values = sm.compute(series, task.scenario.step)
+                values = sm.compute(table.to_pandas(), task.scenario.step)
                 row.update(values)
                 if not all(math.isfinite(v) for v in values.values()):
                     row.update(status="non-finite", message="a metric is not finite")
@@ -505,6 +524,8 @@ class Plan:
     plant: FmuInfo
     fmus: dict[str, dict[str, str]]
     out: Path
+    #: the FMUs to write to OUT/fmus/ before the runs, by file name
+    files: dict[str, bytes] = field(default_factory=dict)
 
 
 def plan_from_args(args: argparse.Namespace) -> Plan:
@@ -518,28 +539,41 @@ def plan_from_args(args: argparse.Namespace) -> Plan:
         scenarios = select(load_folder(args.scenario_dir), args.scenarios)
     except ScenarioError as exc:
         raise SuiteError(str(exc)) from None
-    plant = read_fmu(plant_path)
+    # Every FMU is read once: the bytes checked here are the bytes that run (run() writes
+    # them to OUT/fmus/), so rebuilding dist/ during a long suite cannot mix two builds.
+    snapshot = (args.out / "fmus").resolve()
+    files: dict[str, bytes] = {}
+    plant_data = fmu_bytes(plant_path)
+    plant = read_fmu(plant_path, plant_data)
     qualify_plant(plant, scenarios)
     for sc in scenarios:
         event_fits(sc, plant)
-    controllers = builtin_controllers(ours.resolve())
-    fmus = {"plant": plant.summary(), "cfabc": read_fmu(ours).summary()}
-    _, ours_unconnected = qualify_controller(read_fmu(ours))
-    controllers = [dataclasses.replace(c, unconnected=tuple(ours_unconnected)) for c in controllers]
+    files[f"plant-{plant_path.name}"] = plant_data
+    ours_data = fmu_bytes(ours)
+    ours_info = read_fmu(ours, ours_data)
+    _, ours_unconnected = qualify_controller(ours_info)
+    files[f"ours-{ours.name}"] = ours_data
+    controllers = [dataclasses.replace(c, unconnected=tuple(ours_unconnected))
+                   for c in builtin_controllers(snapshot / f"ours-{ours.name}")]
+    fmus = {"plant": {**plant.summary(), "sha256": digest(plant_data)},
+            "cfabc": {**ours_info.summary(), "sha256": digest(ours_data)}}
     paths = list(args.controllers)
     if args.example_controllers:
         paths += build_examples(args.out / "controllers")
     for path in paths:
-        c = external_controller(path, {c.key for c in controllers})
-        controllers.append(c)
-        fmus[c.key] = read_fmu(path).summary()
+        data = fmu_bytes(path)
+        c = external_controller(path, data, {c.key for c in controllers})
+        name = f"{c.key}-{path.name}"
+        files[name] = data
+        controllers.append(dataclasses.replace(c, path=str(snapshot / name)))
+        fmus[c.key] = {**read_fmu(path, data).summary(), "sha256": digest(data)}
     libpython = shared_libpython() if any(c.python_fmu for c in controllers) else ""
     runner = find_runner(args.runner, build=not args.no_build)
     series = args.out / "series"
     tasks = make_tasks(scenarios, controllers, args.seeds, args.max_duration)
-    settings = Settings(str(runner.resolve()), str(plant_path.resolve()), str(series.resolve()), args.timeout,
-                        libpython)
-    return Plan(scenarios, controllers, tasks, settings, plant, fmus, args.out)
+    settings = Settings(str(runner.resolve()), str(snapshot / f"plant-{plant_path.name}"), str(series.resolve()),
+                        args.timeout, libpython)
+    return Plan(scenarios, controllers, tasks, settings, plant, fmus, args.out, files)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -551,6 +585,12 @@ def run(args: argparse.Namespace) -> int:
     n_ext = sum(c.external for c in plan.controllers)
     print(f"{PROG}: {len(plan.scenarios)} scenarios x {len(plan.controllers)} controllers "
           f"({', '.join(c.label for c in plan.controllers)}) = {len(plan.tasks)} runs", flush=True)
+    snapshot = Path(plan.settings.plant).parent
+    snapshot.mkdir(parents=True, exist_ok=True)
+    for old in snapshot.glob("*.fmu"):
+        old.unlink()
+    for name, data in plan.files.items():
+        (snapshot / name).write_bytes(data)
     series = Path(plan.settings.series_dir)
     series.mkdir(parents=True, exist_ok=True)
     for old in series.glob("*.parquet"):  # a previous suite's series would be mistaken for this one's
