@@ -6,7 +6,7 @@
 //! (event mode, clocks, Model Exchange, Scheduled Execution, configuration mode,
 //! derivatives) return `fmi3Error` with a log line saying which capability is missing.
 
-use super::{guarded, input_slice, into_handle, output_slice, panic_message, text};
+use super::{check_value_count, guarded, input_slice, into_handle, output_slice, panic_message, text};
 use crate::api::{Api, Call};
 use crate::logging::Logger;
 use crate::types::*;
@@ -203,6 +203,7 @@ pub unsafe fn get_absent<M: FmuModel, T>(
     // SAFETY: forwarded contract.
     unsafe {
         guarded::<M>(API, c, function, |i| {
+            check_value_count(function, n, n_values)?;
             let refs = input_slice(vr, n, function, "valueReferences")?;
             output_slice(values, n_values, function, "values")?;
             i.get_absent(function, kind, refs)
@@ -226,6 +227,7 @@ pub unsafe fn set_absent<M: FmuModel, T>(
     // SAFETY: forwarded contract.
     unsafe {
         guarded::<M>(API, c, function, |i| {
+            check_value_count(function, n, n_values)?;
             let refs = input_slice(vr, n, function, "valueReferences")?;
             input_slice(values, n_values, function, "values")?;
             i.set_absent(function, kind, refs)

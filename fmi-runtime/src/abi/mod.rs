@@ -240,7 +240,7 @@ pub unsafe fn reset<M: FmuModel>(api: Api, c: *mut c_void) -> c_uint {
 
 /// FMI 3.0 passes the length of the value array beside that of the references; for
 /// scalar variables the two must agree. FMI 2.0 has one length for both.
-fn check_value_count(function: &'static str, n_references: usize, n_values: usize) -> Result<(), FmiError> {
+pub(super) fn check_value_count(function: &'static str, n_references: usize, n_values: usize) -> Result<(), FmiError> {
     if n_values == n_references {
         return Ok(());
     }

@@ -19,10 +19,6 @@
 //! - the functions of missing capabilities, Model Exchange / Scheduled Execution
 //!   instantiation and the FMI 2.0 functions given an FMI 3.0 handle never succeed.
 //!
-//! `FUZZ3_ABSENT_N_VALUES=1` also gives the getters and setters of the value types
-//! without variables an nValues other than nValueReferences = 0, which the runtime
-//! wrongly accepts (see `misuse3.rs`, the_value_types_without_variables_refuse_an_n_values_other_than_n);
-//! off by default until that is fixed, so that the run finds other problems.
 //! `FUZZ_CASES=100000 cargo test --release -p abi-conformance --test fuzz3` for the full run.
 
 use abi_conformance::fmi_sys::fmi3 as h;
@@ -398,8 +394,7 @@ fn run(r: &mut Runner<Fmu3>, call: &Call) -> Result<(), TestCaseError> {
             };
             let vrs: Vec<u32> = a.vrs.iter().map(|v| r.vr(v)).collect();
             let (vp, n) = r.arrays(a, &vrs);
-            let gated = n == 0 && env_number("FUZZ3_ABSENT_N_VALUES", 0) == 0;
-            let m = if gated { 0 } else { n_values_for(a, n, *nv) };
+            let m = n_values_for(a, n, *nv);
             let (mut values, mut sizes) = ([0u64; BUFFER], [0usize; BUFFER]);
             // SAFETY: `c` is NULL or live; `vp` as for the typed calls; the buffers are NULL
             // or hold BUFFER >= max(n, m) elements.

@@ -547,12 +547,7 @@ fn the_value_types_without_variables_refuse_every_value_reference() {
 
 /// For the types without variables too, nValues must equal nValueReferences (here 0),
 /// as it must for Float64, Int32, Boolean and String (an FMU without array variables).
-///
-/// RUNTIME BUG (reported to the lead, not fixed here; this test fails until it is):
-/// `fmi-runtime/src/abi/fmi3.rs`, `get_absent` and `set_absent` never compare nValues
-/// with nValueReferences (`abi::check_value_count`, which `get_values`/`set_values` call,
-/// is skipped), so e.g. `fmi3GetFloat32(instance, vr, 0, values, 1)` returns fmi3OK
-/// instead of fmi3Error with a log line naming nValues.
+/// This test found that `get_absent`/`set_absent` skipped the check at first.
 #[test]
 fn the_value_types_without_variables_refuse_an_n_values_other_than_n() {
     for fmu in Fmu3::both() {
