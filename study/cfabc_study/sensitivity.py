@@ -599,6 +599,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also write sensitivity.md, its figures and the run table here "
                         "(default: <repo>/docs with the default design, else nowhere)")
     p.add_argument("--no-docs", action="store_true", help="leave docs/ alone")
+    p.add_argument("--report-only", action="store_true",
+                   help="run nothing: rebuild the report and figures from OUT's saved run table and run log")
     sweep.add_run_arguments(p)
 
 
@@ -633,12 +635,40 @@ def prepare(args: argparse.Namespace) -> Study:
     return study
 
 
+def report_only(args: argparse.Namespace) -> int:
+    """The report from the saved run table and run log alone (e.g. after the FMUs were rebuilt,
+    which would make every cached run stale)."""
+    import pandas as pd
+
+    from . import sensitivity_report
+
+    if args.docs is not None and args.no_docs:
+        raise SweepError("--docs and --no-docs contradict each other")
+    table_path, log_path = args.out / sensitivity_report.TABLE, args.out / sensitivity_report.LOG
+    for path in (table_path, log_path):
+        if not path.is_file():
+            raise SweepError(f"no saved study in {args.out}: {path.name} is missing (run the study first)")
+    try:
+        meta = json.loads(log_path.read_text())
+        table = pd.read_parquet(table_path)
+    except (OSError, ValueError) as exc:
+        raise SweepError(f"cannot read the saved study in {args.out}: {exc}") from None
+    docs = None if args.no_docs else (args.docs or (sweep.repo_root() / "docs" if meta.get("default_design") else None))
+    meta["report_command"] = getattr(args, "command_line", None) or " ".join(shlex.quote(a) for a in sys.argv)
+    paths = sensitivity_report.write_all(table, meta, args.out, docs)
+    print(f"{PROG}: report rebuilt from {table_path} ({len(table)} runs); wrote {', '.join(str(p) for p in paths)}",
+          flush=True)
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from . import sensitivity_analysis as sa
     from . import sensitivity_report
 
+    if args.report_only:
+        return report_only(args)
     study = prepare(args)
     command = getattr(args, "command_line", None) or "python -m " + " ".join(shlex.quote(a) for a in sys.argv)
     k = len(study.factors)
@@ -672,12 +702,12 @@ def run(args: argparse.Namespace) -> int:
     except ValueError:  # a damaged log only loses the wall times of earlier invocations
         previous = {}
     phases, history = add_history(logs, previous)
-    meta = {
+    meta = {  # no report_command: this invocation ran the study
         "command": command, "factors": list(study.factors), "trajectories": study.trajectories,
         "samples": study.samples, "sobol_factors_max": study.sobol_factors, "sobol_factors": list(selected),
         "seeds": list(study.seeds), "pareto_scales": list(study.pareto_scales), "design_seed": study.design_seed,
         "duration": study.settings.duration, "step": study.settings.step, "fmu_digest": study.fmu_digest,
-        "nominal": study.rec.nominal,
+        "nominal": study.rec.nominal, "default_design": default_design(args),
         "cluster": args.scheduler or f"LocalCluster({args.workers or sweep.default_workers()} workers)",
         "phases": phases, "history": history,
     }

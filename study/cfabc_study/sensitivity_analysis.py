@@ -186,6 +186,7 @@ def shares(pts: pd.DataFrame, phase: str, baseline: str) -> dict[str, float]:
         vals = v.to_numpy(dtype=float)[valid]
         reach = vals >= PAPER_REDUCTION[c]
         out[f"reach_{c}"] = int(reach.sum())
+        out[f"ahead_{c}"] = int((vals > 0).sum())
         reach_all &= reach
         ahead_all &= vals > 0
     out["reach_all"] = int(reach_all.sum())

@@ -216,6 +216,17 @@ def plot_pareto(family: pd.DataFrame, rating: float, path: Path) -> Path:
             ax.annotate(f"x{s:g}", (xi, yi), fontsize="x-small", xytext=(4, -9), textcoords="offset points")
     if np.isfinite(rating) and rating > 0:
         ax.axvline(rating * 1e-3, color="C3", linestyle=":", linewidth=1.0, label=f"rating {rating * 1e-3:g} kN")
+    wk = family["wk_rms_heave_acc"].dropna()
+    if len(wk):
+        # one runaway gain setting would squash the rest: clip at 1.5x the best, say what is off the chart
+        low, top = float(wk.min()), float(wk.max())
+        ceiling = min(top, 1.5 * low)
+        ax.set_ylim(0.97 * low, 1.03 * ceiling)
+        for _, r in family[family["wk_rms_heave_acc"] > 1.03 * ceiling].iterrows():
+            name = "CBC" if r["strategy"] == "cbc" else "CFABC"
+            ax.annotate(f"{name} x{r['gain_scale']:g}: {r['wk_rms_heave_acc']:.2f} (off the chart)",
+                        (r["peak_actuator_force"] * 1e-3, 1.03 * ceiling), xytext=(-150, -14),
+                        textcoords="offset points", fontsize="x-small", arrowprops={"arrowstyle": "->"})
     if image is not None:
         fig.colorbar(image, ax=ax, label="|ride-height error| (mm, mean over seeds)")
     ax.set_xlabel("peak actuator force (kN, mean over seeds)")
@@ -260,10 +271,29 @@ def _indices_table(indices: dict[str, pd.DataFrame], cols: list[tuple[str, str]]
     return render_markdown(head, rows)
 
 
+def _sobol_note(sobol: dict[str, pd.DataFrame]) -> str:
+    """How far the indices can be trusted, and what their sums say."""
+    if not sobol:
+        return "No Sobol' indices (no finite sample)."
+    s1 = [float(df["S1"].sum()) for df in sobol.values()]
+    st = [float(df["ST"].sum()) for df in sobol.values()]
+    conf = np.concatenate([df[["S1_conf", "ST_conf"]].to_numpy(dtype=float).ravel() for df in sobol.values()])
+    negative = sum(int((df["S1"] < 0).sum()) for df in sobol.values())
+    text = (f"Summed over the factors, S1 is {min(s1):.2f}-{max(s1):.2f} and ST {min(st):.2f}-{max(st):.2f} across the "
+            "six reductions: the first-order effects explain ")
+    text += ("most of the variance." if min(s1) >= 0.7 else
+             "only part of the variance, the rest is interaction between the factors (ST well above S1).")
+    text += f" The median 95 % bootstrap half-width of an index is {np.nanmedian(conf):.2f}"
+    if negative:
+        text += (f"; {negative} first-order estimates are below zero, which a true S1 cannot be: estimator noise "
+                 "of that size")
+    return text + "."
+
+
 def _share_rows(pts: pd.DataFrame) -> tuple[list[str], list[list[str]], dict]:
     head = ["points", "against", "n", f"vertical >= {PAPER_REDUCTION['heave']:g} %",
             f"pitch >= {PAPER_REDUCTION['pitch']:g} %", f"roll >= {PAPER_REDUCTION['roll']:g} %",
-            "all three (95 % interval)", "CFABC ahead on all three"]
+            "all three (95 % interval)", "CFABC ahead: vertical / pitch / roll", "CFABC ahead on all three"]
     rows, found = [], {}
     for phase, what in (("morris", "Morris (whole box, 4-level grid)"), ("sobol", "Sobol' (top factors)")):
         for b in BASELINES:
@@ -272,7 +302,7 @@ def _share_rows(pts: pd.DataFrame) -> tuple[list[str], list[list[str]], dict]:
             n = s["n"]
             rows.append([what, BASE_LABEL[b], str(n)] + [_pct(s[f"reach_{c}"], n) for c in N.CHANNELS] + [
                 f"{_pct(s['reach_all'], n)} ({100 * s['reach_all_lo']:.1f}-{100 * s['reach_all_hi']:.1f} %)"
-                if n else "n/a", _pct(s["ahead_all"], n)])
+                if n else "n/a", " / ".join(_pct(s[f"ahead_{c}"], n) for c in N.CHANNELS), _pct(s["ahead_all"], n)])
     return head, rows, found
 
 
@@ -333,10 +363,15 @@ def _dominated(front: pd.DataFrame, by: pd.DataFrame) -> int:
     return n
 
 
-def _conclusion(found: dict, closest: pd.Series, rerun: pd.DataFrame, mech: dict, family: pd.DataFrame,
-                sobol: dict, selected: list[str]) -> tuple[list[str], list[str], list[str]]:
+def _conclusion(pts: pd.DataFrame, found: dict, closest: pd.Series, rerun: pd.DataFrame, mech: dict,
+                family: pd.DataFrame, sobol: dict, selected: list[str]) -> tuple[list[str], list[str], list[str]]:
     """(facts, supported, not supported), read off the numbers with rules fixed in this code."""
     facts, support, against = [], [], []
+    design = sa.design_points(pts)
+    best = [design[sa.reduction_column("cbc", c)].max() for c in N.CHANNELS]
+    if all(np.isfinite(b) for b in best):
+        facts.append(f"The largest reductions against equal-gain CBC at any of the {len(design)} design points are "
+                     + " / ".join(f"{b:.1f}" for b in best) + " % (vertical / pitch / roll; paper 19 / 13 / 35 %).")
     m = found.get(("morris", "cbc"), {"n": 0})
     n = m["n"]
     if n:
@@ -358,11 +393,13 @@ def _conclusion(found: dict, closest: pd.Series, rerun: pd.DataFrame, mech: dict
         ahead = m["ahead_all"] / n
         line = (f"CFABC is ahead of equal-gain CBC on all three accelerations at {_pct(m['ahead_all'], n)} of the "
                 "screened points")
+        per = " / ".join(_pct(m[f"ahead_{c}"], n) for c in N.CHANNELS)
+        line += f" (vertical / pitch / roll one by one: {per})"
         if ahead >= 0.9:
             support.append(f"That CFABC improves on CBC with the same linear gains: {line}.")
         elif ahead >= 0.5:
-            support.append(f"That CFABC usually improves on CBC with the same linear gains: {line}, "
-                           "but not everywhere.")
+            support.append(f"That CFABC tends to improve on CBC with the same linear gains: {line}; more often "
+                           "than not, far from everywhere.")
         else:
             against.append(f"That CFABC improves on CBC with the same linear gains: {line}.")
     m2 = found.get(("morris", "cbc2"), {"n": 0})
@@ -464,9 +501,12 @@ def markdown(table: pd.DataFrame, meta: dict[str, Any], root: Path) -> str:
     md = [
         "# Sensitivity of CFABC's advantage to what the paper does not state",
         "",
-        f"Regenerated by `{meta.get('command', 'python -m cfabc_study sensitivity')}` on {now} "
-        f"({platform.node() or 'unknown host'}, Python {platform.python_version()}, commit {_git_commit(root)}, "
-        f"FMU contents {meta.get('fmu_digest', '?')}). Every figure and number below is computed from the run "
+        f"Regenerated by `{meta.get('command', 'python -m cfabc_study sensitivity')}`"
+        + (f", the report rebuilt from its saved run table by `{meta['report_command']}`"
+           if meta.get("report_command") else "")
+        + f" on {now} ({platform.node() or 'unknown host'}, Python {platform.python_version()}, on commit "
+        f"{_git_commit(root)}, FMU contents {meta.get('fmu_digest', '?')}). Every figure and number below is "
+        "computed from the run "
         f"table `{TABLE}` (one row per run, {len(table)} rows, {failed} failed) by "
         "`study/cfabc_study/sensitivity_report.py`; only the run counts and wall times come from the run log "
         f"`{LOG}`. Nothing is tuned toward the paper.",
@@ -538,6 +578,8 @@ def markdown(table: pd.DataFrame, meta: dict[str, Any], root: Path) -> str:
         "S1 / ST (first / total order) per reduction:",
         "",
         _indices_table(sobol, [("S1", ""), ("ST", "")], selected),
+        "",
+        _sobol_note(sobol),
         "",
         f"![Reductions against the top factors]({'figures/' + FIGURES['scatter']})",
         "",
@@ -615,7 +657,7 @@ def markdown(table: pd.DataFrame, meta: dict[str, Any], root: Path) -> str:
              for _, r in family.iterrows()]),
         "",
     ]
-    facts, support, against = _conclusion(found, closest, rerun_pts, mech, family, sobol, selected)
+    facts, support, against = _conclusion(pts, found, closest, rerun_pts, mech, family, sobol, selected)
     md += ["## Conclusion", "", " ".join(facts), "", "What the data support:", ""]
     md += [f"- {s}" for s in support] or ["- nothing of the above"]
     md += ["", "What they do not support:", ""] + [f"- {s}" for s in against] + [""]
