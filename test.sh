@@ -45,3 +45,5 @@ echo "==> Windows x86_64 binaries under Wine (tests/platforms/windows.sh)"
 tests/platforms/windows.sh --no-package
 echo "==> Linux AArch64 binaries under QEMU (tests/platforms/aarch64.sh)"
 tests/platforms/aarch64.sh --no-package
+echo "==> macOS binaries, checked as files (tests/platforms/macos.sh)"
+tests/platforms/macos.sh --no-package

@@ -1,12 +1,14 @@
 //! `cargo run --release -p packaging [-- --all-platforms]`: builds the `fmu`-profile
 //! libraries of both FMUs for the host and for every cross target whose toolchain is
-//! installed (Windows x86_64, Linux AArch64; `.cargo/config.toml` names the linkers) and
-//! writes
+//! installed (Windows x86_64, Linux AArch64: `.cargo/config.toml` names the linkers;
+//! macOS x86_64 and arm64: `cargo zigbuild`) and writes
 //!
-//! - `dist/<modelIdentifier>.fmu`, FMI 2.0: `binaries/linux64`, `binaries/win64` (FMI 2.0
-//!   has no ARM platform), and `dist/SuspensionSystem.ssp` holding those two FMUs;
+//! - `dist/<modelIdentifier>.fmu`, FMI 2.0: `binaries/linux64`, `binaries/win64`,
+//!   `binaries/darwin64` (FMI 2.0 has no ARM platform), and `dist/SuspensionSystem.ssp`
+//!   holding those two FMUs;
 //! - `dist/fmi3/<modelIdentifier>.fmu`, FMI 3.0: `binaries/x86_64-linux`,
-//!   `binaries/aarch64-linux`, `binaries/x86_64-windows`. The same library serves both
+//!   `binaries/aarch64-linux`, `binaries/x86_64-windows`, `binaries/x86_64-darwin`,
+//!   `binaries/aarch64-darwin`. The same library serves both
 //!   standards (it exports the `fmi2*` and the `fmi3*` functions).
 //!
 //! A cross target whose toolchain is missing is skipped with one line saying how to add
@@ -338,17 +340,18 @@ fn package_fmi3(target: &Path, dist: &Path, built: &[Built]) -> Result<Result<Ve
 fn cross_targets(toolchain: &Toolchain, all_platforms: bool) -> Result<Vec<&'static Platform>, PackagingError> {
     let mut targets = Vec::new();
     let mut missing = Vec::new();
+    let zig = std::cell::OnceCell::new();
+    let find = |program: &str| match program {
+        // Looked up once: it may start Python.
+        "zig" => zig.get_or_init(platform::find_zig).clone(),
+        _ => platform::find_program(program),
+    };
     for p in platform::PLATFORMS
         .iter()
         .filter(|p| p.shipped && p.triple != toolchain.host)
     {
         let linker = std::env::var(p.linker_variable()).ok();
-        match platform::missing_toolchain(
-            p,
-            toolchain.has_std(p.triple),
-            linker.as_deref(),
-            platform::find_program,
-        ) {
+        match platform::missing_toolchain(p, toolchain.has_std(p.triple), linker.as_deref(), find) {
             None => targets.push(p),
             Some(line) if all_platforms => missing.push(line),
             Some(line) => eprintln!("packaging: skipped: {line}"),
@@ -388,18 +391,25 @@ fn package_all(options: &Options) -> Result<Vec<PathBuf>, PackagingError> {
         platform: host,
         dir: target.join(PROFILE),
     }];
-    if !cross.is_empty() {
-        // Only the libraries: the describe binaries run on the host.
+    // Only the libraries: the describe binaries run on the host. One cargo call per
+    // builder, every target of it at once.
+    for (subcommand, zig) in [("build", false), ("zigbuild", true)] {
+        let targets: Vec<_> = cross.iter().filter(|p| p.zig == zig).collect();
+        if targets.is_empty() {
+            continue;
+        }
         let mut build = Command::new(&cargo);
-        build.current_dir(&root).args(["build", "--profile", PROFILE, "--lib"]);
-        for p in &cross {
+        build
+            .current_dir(&root)
+            .args([subcommand, "--profile", PROFILE, "--lib"]);
+        for p in &targets {
             build.args(["--target", p.triple]);
         }
         for fmu in &FMUS {
             build.args(["-p", fmu.crate_name]);
         }
         run(&mut build)?;
-        built.extend(cross.iter().map(|p| Built {
+        built.extend(targets.iter().map(|p| Built {
             platform: p,
             dir: target.join(p.triple).join(PROFILE),
         }));

@@ -22,9 +22,12 @@ pub struct Platform {
     pub fmi3: &'static str,
     pub os: Os,
     /// The cross linker, as `.cargo/config.toml` sets it; `None` for a platform that is
-    /// only ever built natively here.
+    /// only ever built natively here or with zig.
     pub linker: Option<&'static str>,
-    /// How to install that linker (Debian package names).
+    /// Cross-built with `cargo zigbuild` (zig links, with its own macOS libSystem stubs:
+    /// no Apple SDK needed) instead of `cargo build` and a gcc cross linker.
+    pub zig: bool,
+    /// How to install that linker, or cargo-zigbuild and zig.
     pub linker_install: &'static str,
     /// Built by default (when not the host: cross-built if its toolchain is there).
     pub shipped: bool,
@@ -67,6 +70,9 @@ impl Platform {
     }
 }
 
+/// cargo-zigbuild and zig both come from PyPI (the `ziglang` package is zig itself).
+const ZIG_INSTALL: &str = "python3 -m pip install ziglang cargo-zigbuild";
+
 pub const PLATFORMS: [Platform; 5] = [
     Platform {
         triple: "x86_64-unknown-linux-gnu",
@@ -74,6 +80,7 @@ pub const PLATFORMS: [Platform; 5] = [
         fmi3: "x86_64-linux",
         os: Os::Linux,
         linker: None,
+        zig: false,
         linker_install: "",
         shipped: true,
     },
@@ -83,6 +90,7 @@ pub const PLATFORMS: [Platform; 5] = [
         fmi3: "x86_64-windows",
         os: Os::Windows,
         linker: Some("x86_64-w64-mingw32-gcc"),
+        zig: false,
         linker_install: "sudo apt-get install gcc-mingw-w64-x86-64",
         shipped: true,
     },
@@ -92,18 +100,20 @@ pub const PLATFORMS: [Platform; 5] = [
         fmi3: "aarch64-linux",
         os: Os::Linux,
         linker: Some("aarch64-linux-gnu-gcc"),
+        zig: false,
         linker_install: "sudo apt-get install gcc-aarch64-linux-gnu libc6-dev-arm64-cross",
         shipped: true,
     },
-    // Only when packaging runs on a Mac (no cross toolchain is set up for it here).
+    // Cross-built with zig; never run here, only checked (tests/platforms/macos.sh).
     Platform {
         triple: "x86_64-apple-darwin",
         fmi2: Some("darwin64"),
         fmi3: "x86_64-darwin",
         os: Os::Mac,
         linker: None,
-        linker_install: "",
-        shipped: false,
+        zig: true,
+        linker_install: ZIG_INSTALL,
+        shipped: true,
     },
     Platform {
         triple: "aarch64-apple-darwin",
@@ -111,8 +121,9 @@ pub const PLATFORMS: [Platform; 5] = [
         fmi3: "aarch64-darwin",
         os: Os::Mac,
         linker: None,
-        linker_install: "",
-        shipped: false,
+        zig: true,
+        linker_install: ZIG_INSTALL,
+        shipped: true,
     },
 ];
 
@@ -199,6 +210,33 @@ fn is_executable(path: &Path) -> bool {
     path.is_file()
 }
 
+/// The programs a cross build of `platform` needs besides its Rust standard library;
+/// `None` if none is configured.
+fn programs<'a>(platform: &'a Platform, linker_override: Option<&'a str>) -> Option<Vec<&'a str>> {
+    if platform.zig {
+        return Some(vec!["cargo-zigbuild", "zig"]);
+    }
+    linker_override.or(platform.linker).map(|l| vec![l])
+}
+
+/// zig as cargo-zigbuild finds it: `$CARGO_ZIGBUILD_ZIG_PATH`, `zig` on PATH, or the
+/// `ziglang` Python package (`python3 -m ziglang`).
+pub fn find_zig() -> Option<PathBuf> {
+    if let Some(path) = std::env::var_os("CARGO_ZIGBUILD_ZIG_PATH") {
+        return Some(PathBuf::from(path));
+    }
+    find_program("zig").or_else(|| {
+        let python = find_program("python3")?;
+        let status = Command::new(&python)
+            .args(["-c", "import ziglang"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .ok()?;
+        status.success().then_some(python)
+    })
+}
+
 /// Why `platform` cannot be cross-built, as one line naming it and the command that fixes
 /// it; `None` if its toolchain is complete. `linker_override` is the value of the
 /// platform's `CARGO_TARGET_<TRIPLE>_LINKER`, which wins over `.cargo/config.toml` as in
@@ -209,43 +247,41 @@ pub fn missing_toolchain(
     linker_override: Option<&str>,
     find: impl Fn(&str) -> Option<PathBuf>,
 ) -> Option<String> {
-    let linker = linker_override.or(platform.linker);
+    let line = |problem: String, fix: String| {
+        Some(format!(
+            "{} binaries not built: {problem}; add with: {fix}",
+            platform.label()
+        ))
+    };
     let std_fix = format!("rustup target add {}", platform.triple);
-    let (problem, fix) = match (has_std, linker) {
-        (_, None) => (
+    let Some(programs) = programs(platform, linker_override) else {
+        let variable = platform.linker_variable();
+        return line(
             format!("no cross linker is configured for {}", platform.triple),
             match has_std {
-                true => format!("set {} to one", platform.linker_variable()),
-                false => format!("{std_fix} and set {} to a cross linker", platform.linker_variable()),
+                true => format!("set {variable} to one"),
+                false => format!("{std_fix} and set {variable} to a cross linker"),
             },
-        ),
-        (true, Some(l)) if find(l).is_some() => return None,
-        (true, Some(l)) => (
-            format!("linker {l} not found"),
-            linker_fix(platform, l, linker_override),
-        ),
-        (false, Some(l)) if find(l).is_some() => (
-            format!("the Rust standard library for {} is not installed", platform.triple),
-            std_fix,
-        ),
-        (false, Some(l)) => (
-            format!(
-                "the Rust standard library for {} is not installed and linker {l} not found",
-                platform.triple
-            ),
-            format!("{std_fix} && {}", linker_fix(platform, l, linker_override)),
-        ),
+        );
     };
-    Some(format!(
-        "{} binaries not built: {problem}; add with: {fix}",
-        platform.label()
-    ))
-}
-
-fn linker_fix(platform: &Platform, linker: &str, linker_override: Option<&str>) -> String {
-    match linker_override {
-        Some(_) => format!("install {linker} or correct {}", platform.linker_variable()),
-        None => platform.linker_install.to_string(),
+    let absent: Vec<&str> = programs.into_iter().filter(|p| find(p).is_none()).collect();
+    let absent_text = match platform.zig {
+        true => format!("{} not found", absent.join(" and ")),
+        false => format!("linker {} not found", absent.join(" ")),
+    };
+    let tool_fix = match (platform.zig, linker_override) {
+        (false, Some(l)) => format!("install {l} or correct {}", platform.linker_variable()),
+        _ => platform.linker_install.to_string(),
+    };
+    let no_std = format!("the Rust standard library for {} is not installed", platform.triple);
+    match (has_std, absent.is_empty()) {
+        (true, true) => None,
+        (true, false) => line(absent_text, tool_fix),
+        (false, true) => line(no_std, std_fix),
+        (false, false) => line(
+            format!("{no_std} and {absent_text}"),
+            format!("{std_fix} && {tool_fix}"),
+        ),
     }
 }
 
@@ -273,7 +309,7 @@ mod tests {
     fn the_linkers_are_the_ones_cargo_config_sets() {
         let config = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.cargo/config.toml"))
             .expect("read .cargo/config.toml");
-        for p in PLATFORMS.iter().filter(|p| p.linker.is_some()) {
+        for p in PLATFORMS.iter().filter(|p| p.linker.is_some() && !p.zig) {
             let section = format!("[target.{}]", p.triple);
             let body = config
                 .split(&section)
@@ -320,6 +356,21 @@ mod tests {
         for line in [no_std, no_linker, neither] {
             assert!(!line.contains('\n'));
         }
+    }
+
+    #[test]
+    fn macos_is_built_with_zig_and_says_how_to_get_it() {
+        let mac = by_triple("aarch64-apple-darwin").expect("in the table");
+        assert_eq!((mac.fmi2, mac.fmi3), (None, "aarch64-darwin"));
+        assert_eq!(by_triple("x86_64-apple-darwin").and_then(|p| p.fmi2), Some("darwin64"));
+        let only_zig_missing = |p: &str| (p != "zig").then(|| PathBuf::from("/usr/bin/x"));
+        let line = missing_toolchain(mac, true, Some("ignored-gcc"), only_zig_missing).expect("zig is missing");
+        assert!(line.contains("zig not found"), "{line}");
+        assert!(
+            line.ends_with("python3 -m pip install ziglang cargo-zigbuild"),
+            "{line}"
+        );
+        assert_eq!(missing_toolchain(mac, true, None, |_| Some(PathBuf::from("/x"))), None);
     }
 
     #[test]

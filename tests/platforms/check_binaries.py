@@ -3,27 +3,29 @@
 
     tests/platforms/check_binaries.py [--platform FOLDER]... [--library FOLDER=FILE]... [FILE.fmu]...
 
-For every `binaries/<folder>/<modelIdentifier>.<ext>` of each FMU (or only the folders
-given with --platform, each of which must then be there), and every bare library given
+For every `binaries/<folder>/<modelIdentifier>.<ext>` of each FMU (the folders given
+with --platform must be there), and every bare library given
 with --library as if it were in binaries/FOLDER of an FMI 2.0 FMU (a cargo output that no
 FMU carries yet, such as the AArch64 one before FMI 3.0 packaging):
 
-- the file is a PE (Windows) or ELF (Linux) library for the folder's machine (x86-64 or
-  AArch64);
+- the file is a PE (Windows), ELF (Linux) or Mach-O (macOS) library for the folder's
+  machine (x86-64, AArch64/arm64), and an arm64 Mach-O carries an ad-hoc (or other) code
+  signature, without which Apple Silicon does not load it;
 - it imports only libraries every installation of that OS has: on Windows KERNEL32,
   ntdll, msvcrt (the system C runtime, not a Visual C++ redistributable), the API sets
   api-ms-win-*, and what Rust's std links, bcryptprimitives (ProcessPrng, Windows 10
   and later), USERENV, WS2_32, ADVAPI32; so no libgcc_s*, libwinpthread*, libstdc++*,
   vcruntime*/msvcp*. On Linux the glibc family (libc, libm, libpthread, libdl, librt,
-  the dynamic loader) and libgcc_s;
+  the dynamic loader) and libgcc_s; on macOS /usr/lib and /System/Library only;
 - it exports every FMI function: the 34 of FMI 2.0 Co-Simulation in an FMI 2.0 FMU, the
   common and Co-Simulation functions of FMI 3.0 in an FMI 3.0 FMU, and every binary of
   one FMU exports the same `fmi*` names.
 
-Prints one line per binary (with the newest glibc symbol version an ELF file needs) and
+Prints one line per binary (with the newest glibc symbol version an ELF file needs, the
+signature of a Mach-O file) and
 exits 0, or prints one line per problem and exits 1. Bad usage, an unreadable FMU or a
 missing tool: one line, exit 2. Needs readelf and an objdump that reads PE
-(x86_64-w64-mingw32-objdump, or binutils' objdump).
+(x86_64-w64-mingw32-objdump, or binutils' objdump); Mach-O files are read here.
 """
 
 import io
@@ -86,7 +88,13 @@ FOLDERS = {
     "linux64": ("elf", "X86-64"),
     "x86_64-linux": ("elf", "X86-64"),
     "aarch64-linux": ("elf", "AArch64"),
+    "darwin64": ("macho", "x86-64"),
+    "x86_64-darwin": ("macho", "x86-64"),
+    "aarch64-darwin": ("macho", "arm64"),
 }
+# What every macOS has: libSystem and the rest of /usr/lib, and the system frameworks (no
+# @rpath, Homebrew or /usr/local).
+MACOS_SYSTEM = re.compile(r"^(/usr/lib/|/System/Library/)")
 
 
 class Usage(Exception):
@@ -139,6 +147,70 @@ def elf_facts(path):
     return machine, needed, exports, newest
 
 
+def uleb(data, i):
+    value = shift = 0
+    while True:
+        byte = data[i]
+        i += 1
+        value |= (byte & 0x7F) << shift
+        shift += 7
+        if byte < 0x80:
+            return value, i
+
+
+def export_trie(data, start, size):
+    """The names in a Mach-O export trie (LC_DYLD_EXPORTS_TRIE or LC_DYLD_INFO's)."""
+    trie, names, pending = data[start:start + size], set(), [(0, b"")]
+    while pending:
+        node, prefix = pending.pop()
+        terminal, i = uleb(trie, node)
+        if terminal:
+            names.add(prefix.decode("utf-8", "replace"))
+        i += terminal
+        count, i = trie[i], i + 1
+        for _ in range(count):
+            end = trie.index(b"\0", i)
+            edge = trie[i:end]
+            child, i = uleb(trie, end + 1)
+            pending.append((child, prefix + edge))
+    return names
+
+
+def macho_facts(path):
+    """Machine, linked dylibs, exported names and whether it carries an ad-hoc signature,
+    read from the 64-bit Mach-O file itself (no tool on Linux reads all of it)."""
+    import struct
+
+    data = path.read_bytes()
+    if len(data) < 32 or struct.unpack_from("<I", data, 0)[0] != 0xFEEDFACF:
+        return "not a 64-bit Mach-O", [], set(), None
+    cpu, _, filetype, ncmds = struct.unpack_from("<iiII", data, 4)
+    machine = {0x01000007: "x86-64", 0x0100000C: "arm64"}.get(cpu, hex(cpu))
+    if filetype != 6:
+        machine += " (not a dylib)"
+    dylibs, exports, signature, offset = [], set(), "no code", 32
+    for _ in range(ncmds):
+        cmd, size = struct.unpack_from("<II", data, offset)
+        if cmd in (0xC, 0x80000018, 0x8000001F):  # LC_LOAD_DYLIB, _WEAK_, LC_REEXPORT_DYLIB
+            name_at = struct.unpack_from("<I", data, offset + 8)[0]
+            dylibs.append(data[offset + name_at:offset + size].split(b"\0")[0].decode())
+        elif cmd == 0x80000033:  # LC_DYLD_EXPORTS_TRIE
+            exports |= export_trie(data, *struct.unpack_from("<II", data, offset + 8))
+        elif cmd in (0x22, 0x80000022):  # LC_DYLD_INFO(_ONLY): export trie at +40
+            exports |= export_trie(data, *struct.unpack_from("<II", data, offset + 40))
+        elif cmd == 0x1D:  # LC_CODE_SIGNATURE: a SuperBlob holding the CodeDirectory
+            blob_at = struct.unpack_from("<I", data, offset + 8)[0]
+            magic, _, count = struct.unpack_from(">III", data, blob_at)
+            for k in range(count if magic == 0xFADE0CC0 else 0):
+                _, at = struct.unpack_from(">II", data, blob_at + 12 + 8 * k)
+                if struct.unpack_from(">I", data, blob_at + at)[0] == 0xFADE0C02:
+                    flags = struct.unpack_from(">I", data, blob_at + at + 12)[0]
+                    signature = "ad-hoc" if flags & 0x2 else "a non-ad-hoc"
+        offset += size
+    # C names carry a leading underscore in Mach-O.
+    return machine, dylibs, {e[1:] for e in exports if e.startswith("_")}, signature
+
+
 def fmi_version(fmu):
     text = fmu.read("modelDescription.xml").decode("utf-8", "replace")
     match = re.search(r"<fmiModelDescription\b[^>]*\bfmiVersion=\"([^\"]+)\"", text)
@@ -175,7 +247,7 @@ def check_fmu(path, platforms, problems, fmu=None):
     for folder in platforms:
         if folder not in binaries:
             problems.append(f"{path}: no binaries/{folder}/ (has {', '.join(sorted(binaries)) or 'none'})")
-    chosen = {f: n for f, n in binaries.items() if not platforms or f in platforms}
+    chosen = binaries
     exported = {}
     with tempfile.TemporaryDirectory() as tmp:
         for folder, name in sorted(chosen.items()):
@@ -187,20 +259,27 @@ def check_fmu(path, platforms, problems, fmu=None):
             library = Path(tmp) / folder / Path(name).name
             library.parent.mkdir()
             library.write_bytes(fmu.read(name))
-            found, imports, exports, glibc = (pe_facts if kind == "pe" else elf_facts)(library)
+            facts = {"pe": pe_facts, "elf": elf_facts, "macho": macho_facts}[kind]
+            found, imports, exports, extra = facts(library)
             if found != machine:
                 problems.append(f"{where}: machine {found}, expected {machine}")
             if kind == "pe":
                 foreign = [d for d in imports if d.lower() not in WINDOWS_SYSTEM and not d.lower().startswith("api-ms-win-")]
-            else:
+            elif kind == "elf":
                 foreign = [d for d in imports if not LINUX_SYSTEM.match(d)]
+            else:
+                foreign = [d for d in imports if not MACOS_SYSTEM.match(d)]
+                # Apple Silicon refuses to load unsigned code; the linker's ad-hoc signature
+                # is enough.
+                if machine == "arm64" and extra == "no code":
+                    problems.append(f"{where}: no code signature: arm64 macOS loads only signed code (ad-hoc suffices)")
             if foreign:
                 problems.append(f"{where}: imports non-system libraries: {', '.join(foreign)}")
             missing = [f for f in required if f not in exports]
             if missing:
                 problems.append(f"{where}: does not export {len(missing)} FMI {version} functions: {', '.join(missing[:8])}")
             exported[folder] = {e for e in exports if e.startswith("fmi")}
-            note = f", needs glibc {glibc}" if glibc else ""
+            note = "" if not extra else f", {extra} signature" if kind == "macho" else f", needs glibc {extra}"
             print(
                 f"check_binaries: {where}: {found}, imports {', '.join(sorted(set(imports), key=str.lower))}; "
                 f"{len(exported[folder])} fmi* exports{note}"
