@@ -263,3 +263,20 @@ DOC_TABLE = REPO / "docs" / "sensitivity_runs.parquet"
 @pytest.mark.skipif(not DOC_TABLE.is_file(), reason="the study has not been run into docs/ yet")
 def test_the_committed_report_matches_the_committed_table():
     check_report_against_table((REPO / "docs" / "sensitivity.md").read_text(), pd.read_parquet(DOC_TABLE))
+
+
+@needs_fmus
+@needs_runner_or_cargo
+def test_report_only_rebuilds_the_same_report_from_the_saved_table(small):
+    out = small["out"]
+    before = (out / "sensitivity.md").read_text().splitlines()
+    proc = cli("--report-only", "--out", str(out), "--no-docs")
+    assert proc.returncode == 0, proc.stderr
+    after = (out / "sensitivity.md").read_text().splitlines()
+    # the first paragraph names the command and the time; everything after it is the table's
+    assert after[3:] == before[3:]
+    assert "--report-only" in after[2]
+
+
+def test_report_only_without_a_saved_study_is_a_one_line_error(tmp_path):
+    assert_one_line_error(cli("--report-only", "--out", str(tmp_path), "--no-docs"), "no saved study")
