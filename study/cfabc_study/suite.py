@@ -541,6 +541,9 @@ def plan_from_args(args: argparse.Namespace) -> Plan:
         raise SuiteError(str(exc)) from None
     # Every FMU is read once: the bytes checked here are the bytes that run (run() writes
     # them to OUT/fmus/), so rebuilding dist/ during a long suite cannot mix two builds.
+    for path in (plant_path, ours):
+        if not path.is_file() and path.parent == folder:
+            raise SuiteError(f"FMU not found: {path} (build the FMUs with `cargo run --release -p packaging`)")
     snapshot = (args.out / "fmus").resolve()
     files: dict[str, bytes] = {}
     plant_data = fmu_bytes(plant_path)

@@ -513,3 +513,23 @@ def test_seeds_and_an_existing_scheduler(tmp_path, whole_suite):  # after whole_
     assert passive.loc[3, "rms_az"] != passive.loc[4, "rms_az"]
     per_scenario = pd.read_csv(tmp_path / "metrics.csv").set_index(["scenario", "controller"])
     assert per_scenario.loc[("iso-a-20-nominal", "passive"), "rms_az"] == pytest.approx(passive["rms_az"].mean())
+
+
+@needs_fmus
+@needs_runner
+@pytest.mark.skipif(not (DIST / "fmi3" / "HeavyVehicle7Dof.fmu").is_file(), reason="dist/fmi3 not built")
+def test_the_fmi3_pair_scores_like_the_fmi2_pair(tmp_path, whole_suite):  # after whole_suite: runner built
+    tables = {}
+    for fmi in ("2", "3"):
+        proc = run_suite("--fmi", fmi, "--scenarios", "bump-right-20,iso-b-40-overload", "--max-duration", "2.5",
+                         "--no-progress", "--out", str(tmp_path / fmi))
+        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+        tables[fmi] = pd.read_csv(tmp_path / fmi / "results.csv", float_precision="round_trip")
+    assert (tables["3"]["status"] == "ok").all() and len(tables["3"]) == 8
+    for k in suite_metrics.METRICS:  # one library serves both standards: the same bits
+        np.testing.assert_array_equal(tables["2"][k].to_numpy(), tables["3"][k].to_numpy(), err_msg=k)
+    # and the same numbers as the whole suite's FMI 2.0 runs of those scenarios
+    _, _, _, results = whole_suite
+    whole = results.set_index(["scenario", "controller"])
+    for _, row in tables["3"].iterrows():
+        assert row["rms_az"] == whole.loc[(row["scenario"], row["controller"]), "rms_az"]
