@@ -127,7 +127,7 @@ impl ProfileParams {
 const SIN_TERMS: usize = 13;
 
 /// The profile as the generator evaluates it on its grid.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(crate) struct Profile {
     speed: f64,
     ds: f64,
@@ -353,6 +353,7 @@ mod tests {
         }
         let bytes = postcard::to_allocvec(&a).expect("serialize");
         let b: Plant = postcard::from_bytes(&bytes).expect("deserialize");
+        assert_eq!(a, b, "the profile travels with the state");
         let mut b = b.restored().expect("a consistent state");
         for _ in 0..1000 {
             a.step(1e-3, &NO_FORCE, &NO_ROAD).expect("step");

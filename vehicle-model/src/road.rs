@@ -57,9 +57,7 @@ struct Coeffs {
     shared_rear: bool,
     /// No road at all (v = 0, Gq = 0 or S_w = 0): no random draws either.
     flat: bool,
-    /// The deterministic event of `road.source` = 2 in place of the random tracks. Not
-    /// serialized: [`RoadGenerator::restored`] rebuilds the coefficients from the parameters.
-    #[serde(skip)]
+    /// The deterministic event of `road.source` = 2 in place of the random tracks.
     profile: Option<Profile>,
 }
 
