@@ -16,7 +16,7 @@ import pandas as pd
 
 from . import metrics as mt
 from . import names as N
-from .sensitivity import BASELINES, FACTOR_BY_KEY, FACTORS, MORRIS_LEVELS, STRATEGIES, problem
+from .sensitivity import BASELINES, FACTORS, MORRIS_LEVELS, STRATEGIES, problem
 from .study import PAPER_REDUCTION
 
 #: the per-run metrics a point carries for each strategy (as METRIC_strategy)
@@ -240,7 +240,3 @@ def mechanism(pts: pd.DataFrame) -> dict[str, float]:
                 rho = float(spearmanr(diff[ok], red[ok]).statistic)
             out[f"rho_{b}_{c}"] = rho
     return out
-
-
-def factor_is_log(name: str) -> bool:
-    return FACTOR_BY_KEY[name].log
