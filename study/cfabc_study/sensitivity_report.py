@@ -325,6 +325,18 @@ STRATEGY_METRICS = (
 )
 
 
+def _at_bounds(point: pd.Series) -> str:
+    """Which factors of a point sit at an end of their range (the edge of the plausible box)."""
+    ends = [f.key for f in FACTORS if np.isclose(point[f.key], f.lo, rtol=1e-9, atol=1e-12)
+            or np.isclose(point[f.key], f.hi, rtol=1e-9, atol=1e-12)]
+    if not ends:
+        return "None of its factors sits at an end of its range."
+    grid = (" (on the 4-level Morris grid half the levels are ends, so a Morris point has about half its factors "
+            "there by construction)" if point.get("phase") == "morris" else "")
+    return (f"{len(ends)} of its {len(FACTORS)} factors sit at an end of their range "
+            f"({', '.join(f'`{k}`' for k in ends)}){grid}.")
+
+
 def _run_table(runs: pd.DataFrame) -> str:
     """Every run of a point, seed by seed."""
     head = ["seed", "strategy"] + [label for _, label, _ in STRATEGY_METRICS]
@@ -620,7 +632,8 @@ def markdown(table: pd.DataFrame, meta: dict[str, Any], root: Path) -> str:
             f"point {int(closest['point'])}, at a distance of **{closest['distance']:.2f} percentage points** on "
             "road seed 1 (reductions "
             + " / ".join(f"{closest[sa.reduction_column('cbc', c)]:+.1f}" for c in N.CHANNELS)
-            + " % against the paper's 19 / 13 / 35 %). It is reported as found and rerun, unchanged, on every seed:",
+            + " % against the paper's 19 / 13 / 35 %). " + _at_bounds(closest)
+            + " It is reported as found and rerun, unchanged, on every seed:",
             "",
             render_markdown(["factor", "closest point", "reconstruction", "range"],
                             [[f"`{f.key}`", _shown(f.key, closest[f.key]),
