@@ -19,6 +19,10 @@ from that file (``suite_metrics``). A run that fails (an FMI error, a blow-up th
 refuses, a crash, a timeout) is a row with its status, the time and the message, and
 the suite goes on. ``suite_report`` then writes the tables, figures and ``report.md``.
 
+Exit codes: 0 when every run of our four strategies succeeded (an external controller's
+failures are reported, not fatal), 1 for an error before the runs or a failed run of
+ours, 2 for a bad option.
+
 PythonFMU controllers (their generationTool says so) are supported: their binary
 expects the Python library in the process, as it is under fmpy, so the task preloads
 this interpreter's ``libpython`` into ``cosim-run`` (``LD_PRELOAD``; Linux only).

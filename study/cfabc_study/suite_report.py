@@ -395,8 +395,8 @@ def render(results: pd.DataFrame, per_scenario: pd.DataFrame, normalised: pd.Dat
             "`cfabc_study.suite_metrics.compute` defines them:", "",
             "- RMS of body vertical, pitch and roll acceleration; the same after the ISO 2631-1 weightings "
             "(Wk vertical, We rotational) and the vibration dose value of the Wk-weighted vertical acceleration;",
-            "- peak |vertical acceleration| (where the overload acts from t = 0 this is its step, r g / (1 + r) "
-            "= 2.80 m/s2 at t = 0, before any controller can act);",
+            "- peak |vertical acceleration| (where the overload acts from t = 0, its step r g / (1 + r) = "
+            "2.80 m/s2 at t = 0, before any controller can act, is a floor for every controller);",
             "- travel used: the largest |suspension deflection| of the four stations over the travel limit (0.12 m);",
             "- RMS dynamic tyre load over the actual static load (nominal plus the load case's share by the lever "
             "rule), worst station;",
