@@ -22,8 +22,9 @@ from .study import PAPER_REDUCTION
 #: the per-run metrics a point carries for each strategy (as METRIC_strategy)
 POINT_METRICS = ("rms_heave_acc", "rms_pitch_acc", "rms_roll_acc", "wk_rms_heave_acc", "ride_height_error",
                  "peak_actuator_force", "saturated_fraction", "hardening_fraction", "max_deflection", "finite")
-#: SALib's bootstrap draws: fixed, so that the same table always gives the same report
-ANALYSIS_SEED = 0
+#: SALib's bootstrap draws: fixed, so that the same table always gives the same report (not 0:
+#: SALib 1.6's sobol.analyze tests ``if seed:`` and leaves a seed of 0 unseeded)
+ANALYSIS_SEED = 1
 #: a factor goes to the Sobol' phase if its Morris mu*, relative to the largest mu* of the
 #: same output, reaches this for at least one of the six reductions (fixed with the ranges)
 SELECT_THRESHOLD = 0.25
