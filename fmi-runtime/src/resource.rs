@@ -25,7 +25,13 @@ pub fn resource_path(location: &str) -> Option<PathBuf> {
         Some(authority_and_path) => match authority_and_path.strip_prefix("localhost") {
             Some(path) if path.is_empty() || path.starts_with('/') => path,
             Some(_) => return None,
-            None if authority_and_path.is_empty() || authority_and_path.starts_with('/') => authority_and_path,
+            // `file://C:\dir`: a Windows path with "file://" prepended, not a host named C.
+            None if authority_and_path.is_empty()
+                || authority_and_path.starts_with('/')
+                || is_drive(authority_and_path) =>
+            {
+                authority_and_path
+            }
             None => return None,
         },
         None => rest,
@@ -38,8 +44,17 @@ pub fn resource_path(location: &str) -> Option<PathBuf> {
     let decoded = percent_decode_str(&path.replace("%2F", "%252F").replace("%2f", "%252f"))
         .decode_utf8_lossy()
         .into_owned();
-    let is_drive = decoded.as_bytes().get(1) == Some(&b':') && decoded.as_bytes()[0].is_ascii_alphabetic();
-    Some(PathBuf::from(if is_drive { decoded } else { format!("/{decoded}") }))
+    Some(PathBuf::from(if is_drive(&decoded) {
+        decoded
+    } else {
+        format!("/{decoded}")
+    }))
+}
+
+/// Whether `path` starts with a Windows drive, `C:`.
+fn is_drive(path: &str) -> bool {
+    let b = path.as_bytes();
+    b.len() >= 2 && b[0].is_ascii_alphabetic() && b[1] == b':'
 }
 
 #[cfg(test)]
@@ -69,6 +84,15 @@ mod tests {
         assert_eq!(
             resource_path("file:///C:/fmus/resources"),
             Some(PathBuf::from("C:/fmus/resources"))
+        );
+        // A Windows path with "file://" merely prepended names drive C, not a host C.
+        assert_eq!(
+            resource_path("file://C:\\fmus\\resources"),
+            Some(PathBuf::from("C:\\fmus\\resources"))
+        );
+        assert_eq!(
+            resource_path("C:\\fmus\\resources\\"),
+            Some(PathBuf::from("C:\\fmus\\resources\\"))
         );
     }
 
