@@ -9,6 +9,8 @@
 
 pub mod abi;
 mod api;
+#[cfg(feature = "readback")]
+pub mod conformance;
 mod error;
 mod instance;
 mod logging;

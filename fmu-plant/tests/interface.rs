@@ -1,9 +1,8 @@
 //! The plant's model description: read back by an independent parser, and carrying the
 //! fixed interface of interface.md.
 
-use fmi_runtime::model_description::{Causality, MatchingRule};
+use fmi_runtime::model_description::Causality;
 use fmu_plant::{PlantFmu, ACTUATOR_TERMINAL, MEASUREMENT_TERMINAL};
-use std::collections::HashMap;
 
 #[test]
 fn the_xml_reads_back_with_fmi_schema_as_the_table_wrote_it() {
@@ -19,16 +18,8 @@ fn the_fmi3_xml_and_terminals_read_back_with_fmi_schema_as_the_table_wrote_them(
 
 #[test]
 fn value_references_are_unique_across_types_and_leave_zero_to_time() {
-    let md = fmi_runtime::describe::<PlantFmu>();
-    let mut seen = HashMap::new();
-    for v in &md.variables {
-        assert_ne!(v.value_reference, 0, "{}", v.name);
-        if let Some(other) = seen.insert(v.value_reference, &v.name) {
-            panic!("{} and {other} share value reference {}", v.name, v.value_reference);
-        }
-    }
-    md.check_fmi3().expect("the FMI 3.0 rules hold");
-    assert!(fmi_runtime::Table::<PlantFmu>::new().check().is_empty());
+    let problems = fmi_runtime::conformance::value_reference_problems::<PlantFmu>();
+    assert!(problems.is_empty(), "{problems:#?}");
 }
 
 /// The measurement bus of interface.md in its order; the controller's terminal lists the
@@ -49,34 +40,16 @@ fn measurement_bus() -> Vec<String> {
 
 #[test]
 fn terminals_carry_the_measurement_bus_out_and_the_actuator_forces_in() {
-    let md = fmi_runtime::describe::<PlantFmu>();
     let forces: Vec<String> = (1..=4).map(|i| format!("actuator[{i}].force")).collect();
-    let expected = [
-        (MEASUREMENT_TERMINAL, measurement_bus(), Causality::Output),
-        (ACTUATOR_TERMINAL, forces, Causality::Input),
-    ];
-    assert_eq!(md.terminals.len(), expected.len());
     assert_eq!(
         (MEASUREMENT_TERMINAL, ACTUATOR_TERMINAL),
         ("measurements", "actuatorForces")
     );
-    for (terminal, (name, members, causality)) in md.terminals.iter().zip(expected) {
-        assert_eq!(terminal.name, name);
-        assert_eq!(terminal.matching_rule, MatchingRule::Plug);
-        let names: Vec<&str> = terminal.members.iter().map(|m| m.variable_name.as_str()).collect();
-        assert_eq!(names, members, "{name}");
-        for m in &terminal.members {
-            assert_eq!(
-                m.member_name, m.variable_name,
-                "plug members match by the interface name"
-            );
-            let v = md
-                .variable(&m.variable_name)
-                .unwrap_or_else(|| panic!("{} is missing", m.variable_name));
-            assert_eq!(v.causality, causality, "{}", v.name);
-            assert_eq!(v.value_type.type_name(), "Real", "{}", v.name);
-        }
-    }
+    let problems = fmi_runtime::conformance::terminal_problems::<PlantFmu>(&[
+        (MEASUREMENT_TERMINAL, measurement_bus(), Causality::Output),
+        (ACTUATOR_TERMINAL, forces, Causality::Input),
+    ]);
+    assert!(problems.is_empty(), "{problems:#?}");
 }
 
 fn unit_and_causality(name: &str) -> (Option<&'static str>, Causality) {
