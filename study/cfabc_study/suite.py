@@ -54,9 +54,10 @@ from typing import Any
 from . import names as N
 from . import suite_metrics as sm
 from .names import CONTROLLER_FMU, PLANT_FMU, fmu_dir
-from .options import FMI_HELP, fmi_version, positive, positive_int
+from .options import positive
 from .suite_scenarios import EventRoad, Scenario, ScenarioError, load_folder, select
-from .sweep import ListOption, SweepError, _seeds, dask_client, default_workers, describe_client, find_runner
+from .sweep import (ListOption, SweepError, _seeds, add_cluster_arguments, dask_client, default_workers, describe_client,
+                    find_runner)
 
 PROG = "cfabc_study suite"
 
@@ -498,18 +499,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also write DIR/suite.md with its figures in DIR/suite/ (e.g. docs)")
     p.add_argument("--max-duration", type=positive, default=None, metavar="S",
                    help="run each scenario for at most S seconds (quick checks; the report says so)")
-    p.add_argument("--workers", type=positive_int, default=None,
-                   help=f"LocalCluster worker processes (default: one per core, here {default_workers()})")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="use an existing dask scheduler, e.g. tcp://host:8786, instead of a LocalCluster")
-    p.add_argument("--dist", type=Path, default=root / "dist",
-                   help="folder with HeavyVehicle7Dof.fmu and CfabcController.fmu (default: %(default)s)")
-    p.add_argument("--fmi", type=fmi_version, default=2, metavar="{2,3}", help=FMI_HELP)
-    p.add_argument("--runner", type=Path, default=None,
-                   help="the cosim-run binary (default: target/release/cosim-run, built if missing)")
-    p.add_argument("--no-build", action="store_true", help="never build the runner; fail if it is missing")
-    p.add_argument("--timeout", type=positive, default=600.0, help="per-run limit in s (default: 600)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cluster_arguments(p)
 
 
 def _names(text: str) -> list[str]:

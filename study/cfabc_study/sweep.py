@@ -583,9 +583,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
     """The options of every command that runs cosim-run as tasks on a dask cluster: the run
     length, the cluster, the FMUs and the runner (checked by ``run_settings``)."""
-    root = repo_root()
     p.add_argument("--duration", type=positive, default=20.0, help="simulated s per run (default: 20)")
     p.add_argument("--step", type=positive, default=1e-3, help="communication step in s (default: 0.001)")
+    add_cluster_arguments(p)
+
+
+def add_cluster_arguments(p: argparse.ArgumentParser) -> None:
+    """The cluster, FMU and runner options of ``add_run_arguments``, for a command whose
+    runs take their length from elsewhere (the suite's scenario files)."""
+    root = repo_root()
     p.add_argument("--workers", type=positive_int, default=None,
                    help=f"LocalCluster worker processes (default: one per core, here {default_workers()})")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
