@@ -613,7 +613,7 @@ impl FmuModel for PlantFmu {
 
     fn do_step(&mut self, _time: f64, h: f64) -> Result<(), PlantError> {
         self.plant.step(h, &self.forces, &self.road_input)?;
-        self.outputs = self.plant.outputs();
+        self.plant.outputs_into(&mut self.outputs);
         Ok(())
     }
 }

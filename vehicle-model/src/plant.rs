@@ -215,11 +215,26 @@ fn station_state(st: &Station, i: usize, s: &[f64; 14], road: &RoadPoint) -> Sta
 
 #[inline(always)]
 fn rhs(c: &Cache, b: &Body, s: &[f64; 14], fu: &[f64; 4], road: &[RoadPoint; 4]) -> [f64; 14] {
+    rhs_with(c, b, s, fu, road, |_, _| {})
+}
+
+/// [`rhs`], handing each station's quantities to `station` as they are computed, so that the
+/// outputs need not compute them a second time.
+#[inline(always)]
+fn rhs_with(
+    c: &Cache,
+    b: &Body,
+    s: &[f64; 14],
+    fu: &[f64; 4],
+    road: &[RoadPoint; 4],
+    mut station: impl FnMut(usize, &StationState),
+) -> [f64; 14] {
     let mut d = [0.0; 14];
     d[..7].copy_from_slice(&s[7..]);
     let (mut fz, mut my, mut mx) = (0.0, 0.0, 0.0);
     for (i, st) in c.st.iter().enumerate() {
         let q = station_state(st, i, s, &road[i]);
+        station(i, &q);
         let f = fu[i] - q.fp;
         fz += f;
         my -= st.lx * f;
@@ -242,7 +257,82 @@ fn out_of_bounds(v: f64, lim: f64) -> bool {
     v.is_nan() || v.abs() > lim
 }
 
+/// Refuses a non-finite actuator force, then (with the External source) a non-finite road
+/// input, naming the first in that order. The common case, all finite, is one branch-free
+/// test: `x * 0.0` is NaN exactly when `x` is infinite or NaN, and a sum is NaN when a term is.
+#[inline(always)]
+fn check_inputs(forces: &[f64; 4], road: Option<&[RoadPoint; 4]>, t: f64) -> Result<(), PlantError> {
+    let mut probe = forces.iter().fold(0.0, |a, f| a + f * 0.0);
+    if let Some(road) = road {
+        probe = road.iter().fold(probe, |a, r| a + (r.z * 0.0 + r.vz * 0.0));
+    }
+    if probe.is_nan() {
+        return name_non_finite_input(forces, road, t);
+    }
+    Ok(())
+}
+
+#[cold]
+#[inline(never)]
+fn name_non_finite_input(forces: &[f64; 4], road: Option<&[RoadPoint; 4]>, t: f64) -> Result<(), PlantError> {
+    for (i, f) in forces.iter().enumerate() {
+        if !f.is_finite() {
+            return Err(PlantError::NonFiniteInput {
+                name: names::actuator_force(i),
+                value: *f,
+                time: t,
+            });
+        }
+    }
+    for (i, r) in road.into_iter().flatten().enumerate() {
+        if !r.z.is_finite() {
+            return Err(PlantError::NonFiniteInput {
+                name: names::road_input_z(i),
+                value: r.z,
+                time: t,
+            });
+        }
+        if !r.vz.is_finite() {
+            return Err(PlantError::NonFiniteInput {
+                name: names::road_input_vz(i),
+                value: r.vz,
+                time: t,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Whether every state and deflection is within its bound, none NaN: the negation of
+/// [`out_of_bounds`] for all of them (`|NaN| <= lim` is false), folded without an early exit so
+/// that it compiles to a few dozen branch-free instructions. It runs after every substep, where
+/// the per-value branches of [`check_state`] cost 14 % of the plant's step.
+#[inline(always)]
+fn in_bounds(c: &Cache, s: &[f64; 14]) -> bool {
+    let mut ok = true;
+    for (v, lim) in s.iter().zip(STATE_LIMITS) {
+        ok &= v.abs() <= lim;
+    }
+    for (i, st) in c.st.iter().enumerate() {
+        let dy = s[0] - st.lx * s[1] + st.ly * s[2] - s[3 + i];
+        ok &= dy.abs() <= DEFLECTION_LIMIT;
+    }
+    ok
+}
+
+/// Refuses a state out of its bounds, naming the first value that is (states in order, then the
+/// deflections). The common case, all in bounds, takes [`in_bounds`]' fast test only.
+#[inline(always)]
 fn check_state(c: &Cache, s: &[f64; 14], t: f64) -> Result<(), PlantError> {
+    if in_bounds(c, s) {
+        return Ok(());
+    }
+    name_out_of_bounds(c, s, t)
+}
+
+#[cold]
+#[inline(never)]
+fn name_out_of_bounds(c: &Cache, s: &[f64; 14], t: f64) -> Result<(), PlantError> {
     for (k, (v, lim)) in s.iter().zip(STATE_LIMITS).enumerate() {
         if out_of_bounds(*v, lim) {
             return Err(PlantError::Diverged {
@@ -265,6 +355,19 @@ fn check_state(c: &Cache, s: &[f64; 14], t: f64) -> Result<(), PlantError> {
     Ok(())
 }
 
+/// Whether a plant's state is known to be within its bounds: it is when the check after the
+/// substep that produced it passed, so the next step need not check it again before it starts.
+/// Not part of the plant's value: a plant read back from bytes, or given a state from outside,
+/// checks its state once. Hence skipped when serialized, and equal whatever it holds.
+#[derive(Debug, Clone, Copy, Default)]
+struct Checked(bool);
+
+impl PartialEq for Checked {
+    fn eq(&self, _: &Checked) -> bool {
+        true
+    }
+}
+
 /// The plant: seven bodies' worth of state, the road and the clock.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Plant {
@@ -273,6 +376,8 @@ pub struct Plant {
     t0: f64,
     time: f64,
     state: [f64; 14],
+    #[serde(skip)]
+    checked: Checked,
     forces: [f64; 4],
     road: [RoadPoint; 4],
     generator: RoadGenerator,
@@ -291,6 +396,7 @@ impl Plant {
             t0: 0.0,
             time: 0.0,
             state: [0.0; 14],
+            checked: Checked(false),
             forces: [0.0; 4],
             road: [RoadPoint::default(); 4],
             generator,
@@ -341,6 +447,7 @@ impl Plant {
             t0: self.t0,
             time: self.time,
             state: self.state,
+            checked: Checked(false),
             forces: self.forces,
             road: self.road,
             generator,
@@ -438,39 +545,19 @@ impl Plant {
                 )));
             }
         }
-        for (i, f) in forces.iter().enumerate() {
-            if !f.is_finite() {
-                return Err(PlantError::NonFiniteInput {
-                    name: names::actuator_force(i),
-                    value: *f,
-                    time: t_start,
-                });
-            }
-        }
-        if self.cache.external {
-            for (i, r) in external_road.iter().enumerate() {
-                if !r.z.is_finite() {
-                    return Err(PlantError::NonFiniteInput {
-                        name: names::road_input_z(i),
-                        value: r.z,
-                        time: t_start,
-                    });
-                }
-                if !r.vz.is_finite() {
-                    return Err(PlantError::NonFiniteInput {
-                        name: names::road_input_vz(i),
-                        value: r.vz,
-                        time: t_start,
-                    });
-                }
-            }
-        }
+        check_inputs(forces, self.cache.external.then_some(external_road), t_start)?;
 
         // A state set from outside (set_state, a restored snapshot) may be
-        // garbage; name it as it is rather than after it has spread.
-        check_state(&self.cache, &self.state, t_start)?;
+        // garbage; name it as it is rather than after it has spread. One this
+        // plant's last substep produced has passed this check already.
+        if !self.checked.0 {
+            check_state(&self.cache, &self.state, t_start)?;
+        }
 
-        let checkpoint = self.generator.checkpoint();
+        // Only the generator moves during `integrate`; the rewind point costs a
+        // tenth of a step (the RNG's word position), so it is taken only when
+        // there is a generator to rewind.
+        let checkpoint = use_generator.then(|| self.generator.checkpoint());
         let held = if self.cache.external {
             *external_road
         } else {
@@ -488,14 +575,15 @@ impl Plant {
         ) {
             Ok((state, road, substeps)) => {
                 self.state = state;
+                self.checked = Checked(true);
                 self.road = road;
                 self.forces = *forces;
                 self.time = t_end;
                 Ok(substeps)
             }
             Err(e) => {
-                if use_generator {
-                    self.generator.restore(&checkpoint);
+                if let Some(checkpoint) = &checkpoint {
+                    self.generator.restore(checkpoint);
                 }
                 Err(e)
             }
@@ -505,32 +593,34 @@ impl Plant {
     /// All outputs at the current time, accelerations with the forces of the
     /// last step (0 before any step).
     pub fn outputs(&self) -> PlantOutputs {
+        let mut o = PlantOutputs::default();
+        self.outputs_into(&mut o);
+        o
+    }
+
+    /// [`Plant::outputs`] written into `o`, every field of it: an FMU refreshes its outputs
+    /// after every step, and writing them in place spares building and copying a new set.
+    pub fn outputs_into(&self, o: &mut PlantOutputs) {
         let c = &self.cache;
         let s = &self.state;
-        let d = rhs(c, c.body_at(self.time), s, &self.forces, &self.road);
-        let mut o = PlantOutputs {
-            body_z: s[0],
-            body_vz: s[7],
-            body_az: d[7],
-            pitch: s[1],
-            pitch_rate: s[8],
-            pitch_acc: d[8],
-            roll: s[2],
-            roll_rate: s[9],
-            roll_acc: d[9],
-            road: self.road,
-            ..PlantOutputs::default()
-        };
-        for (i, st) in c.st.iter().enumerate() {
-            let q = station_state(st, i, s, &self.road[i]);
+        let d = rhs_with(c, c.body_at(self.time), s, &self.forces, &self.road, |i, q| {
             o.deflection[i] = q.dy;
             o.deflection_rate[i] = q.dyd;
             o.suspension_force[i] = q.fp;
             o.tire_force[i] = q.ft;
             o.wheel_z[i] = s[3 + i];
             o.wheel_vz[i] = s[10 + i];
-        }
-        o
+        });
+        o.body_z = s[0];
+        o.body_vz = s[7];
+        o.body_az = d[7];
+        o.pitch = s[1];
+        o.pitch_rate = s[8];
+        o.pitch_acc = d[8];
+        o.roll = s[2];
+        o.roll_rate = s[9];
+        o.roll_acc = d[9];
+        o.road = self.road;
     }
 
     /// [z, phi, theta, zu1..zu4, z', phi', theta', zu1'..zu4'].
@@ -543,6 +633,7 @@ impl Plant {
     /// fail with [`PlantError::Diverged`].
     pub fn set_state(&mut self, s: [f64; 14]) {
         self.state = s;
+        self.checked = Checked(false);
     }
 
     /// Forces applied during the last step.
