@@ -1,11 +1,19 @@
 #!/usr/bin/env bash
-# Native performance figures (issue 6): ns per fmi2DoStep of each packaged FMU
-# alone and per coupled step through the C ABI, and the 20 s paper run through
-# the native runner (wall time, real-time factor). Prints figures, asserts nothing.
+# Native performance figures (issues 6 and 13). Prints figures, asserts nothing.
+#
+# 1. bench/step_cost.sh: instructions (callgrind) and ns per fmi2DoStep of each packaged FMU
+#    over the whole default experiment (20 s at 1 ms), each fed the inputs it received in the
+#    coupled paper run, beside the C floors of ../shared/limit and the ratio; the plant with the
+#    external road fed that run's road, and the built-in road's own cost; the cost of
+#    instantiation. Needs valgrind for the counts (without it only the ns are printed).
+# 2. cosim-run bench: ns per DoStep of each FMU alone (replaying the same run's inputs) and per
+#    coupled step through the C ABI, and the 20 s paper run through the native runner (wall
+#    time, real-time factor).
 #
 #   ./bench.sh [--steps N] [--step H] [--repeat R] [--stop-time T]
 #
-# The options go to `cosim-run bench`. Builds the FMUs first if dist/ lacks them.
+# The options go to `cosim-run bench`. Builds the FMUs first if dist/ lacks them. ns are wall
+# clock, best of several runs: on a shared machine they move with the load, the counts do not.
 set -euo pipefail
 cd "$(dirname "$0")"
 target="${CARGO_TARGET_DIR:-target}"
@@ -18,6 +26,8 @@ fi
 cargo build --release -p cosim-runner
 
 echo "machine: $(nproc) CPUs, $(lscpu | sed -n 's/^Model name: *//p' | head -n 1), $(uname -sr), $(rustc --version)"
+echo "  load average $(cut -d' ' -f1-3 /proc/loadavg) (1, 5, 15 min)"
+bench/step_cost.sh --plant "$plant" --controller "$controller"
 "$target/release/cosim-run" bench --plant "$plant" --controller "$controller" "$@"
 
 # The command line end to end, as a sweep task runs it: every output to CSV, metrics to JSON.

@@ -3,6 +3,10 @@
 //! Every figure is the best and the median of several samples, each on a fresh
 //! instance, so instantiation is never timed and a noisy neighbour on a shared
 //! machine shows as a gap between best and median rather than as a wrong number.
+//!
+//! The single-FMU figures replay, step by step, the inputs that FMU received in a
+//! coupled run of the whole experiment, so they time the steps a real run takes
+//! (inputs held at one value, or zero, take other paths through the laws).
 
 use std::io::Write;
 use std::time::Instant;
@@ -11,10 +15,6 @@ use crate::cli::BenchArgs;
 use crate::error::{Error, Result};
 use crate::fmu::{Fmu, Port};
 use crate::sim::{self, Coupled, Plan, RunConfig, ROLES};
-
-/// Coupled steps run before the inputs are captured for the single-FMU figures:
-/// long enough for the controller's forces and the plant's motion to be non-trivial.
-const WARM_UP_STEPS: u64 = 500;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Figure {
@@ -36,20 +36,55 @@ fn figure(mut samples: Vec<f64>) -> Figure {
     }
 }
 
-/// ns per DoStep (fmi2DoStep or fmi3DoStep) of FMU `side` alone, its inputs held at `held`.
-fn single(fmu: &Fmu, side: usize, held: &Port, steps: u64, h: f64) -> Result<f64> {
+/// The inputs each FMU was set before every step of a coupled run of `plan`.
+fn record(fmus: [&Fmu; 2], plan: &Plan) -> Result<[Vec<Port>; 2]> {
+    let capacity = usize::try_from(plan.steps).unwrap_or(0);
+    let mut inputs = [Vec::with_capacity(capacity), Vec::with_capacity(capacity)];
+    let mut c = Coupled::start(fmus, plan, false)?;
+    for n in 0..plan.steps {
+        c.step(n)?;
+        for (side, log) in inputs.iter_mut().enumerate() {
+            log.push(c.inputs(side).clone());
+        }
+    }
+    c.terminate()?;
+    Ok(inputs)
+}
+
+/// ns per step of FMU `side` alone fed `inputs[n]` before step n: with `step`, the set
+/// and the DoStep (fmi2DoStep or fmi3DoStep); without, the set only.
+fn replay(fmu: &Fmu, side: usize, inputs: &[Port], h: f64, step: bool) -> Result<f64> {
     let mut s = fmu.instantiate(ROLES[side], false)?;
-    s.setup_experiment(0.0, Some(steps as f64 * h))?;
+    s.setup_experiment(0.0, Some(inputs.len() as f64 * h))?;
     s.enter_initialization_mode()?;
     s.exit_initialization_mode()?;
-    s.set(held, 0.0)?;
     let start = Instant::now();
-    for n in 0..steps {
-        s.do_step(n as f64 * h, h)?;
+    for (n, port) in inputs.iter().enumerate() {
+        let t = n as f64 * h;
+        s.set(port, t)?;
+        if step {
+            s.do_step(t, h)?;
+        }
     }
-    let ns = start.elapsed().as_secs_f64() * 1e9 / steps as f64;
+    let ns = start.elapsed().as_secs_f64() * 1e9 / inputs.len().max(1) as f64;
     s.terminate()?;
     Ok(ns)
+}
+
+/// ns per DoStep of FMU `side` replaying `inputs`: the replay with DoSteps minus the
+/// replay with the sets only (best minus best, median minus median), so that neither
+/// the sets nor the clock are counted.
+fn single(fmu: &Fmu, side: usize, inputs: &[Port], h: f64, repeat: usize) -> Result<Figure> {
+    let (mut with, mut without) = (Vec::new(), Vec::new());
+    for _ in 0..repeat {
+        with.push(replay(fmu, side, inputs, h, true)?);
+        without.push(replay(fmu, side, inputs, h, false)?);
+    }
+    let (a, b) = (figure(with), figure(without));
+    Ok(Figure {
+        best: a.best - b.best,
+        median: a.median - b.median,
+    })
 }
 
 /// ns per coupled step: gets, sets and DoSteps of both FMUs, nothing recorded.
@@ -85,14 +120,8 @@ pub fn run(args: &BenchArgs, out: &mut impl Write) -> Result<()> {
     };
     let plan = Plan::new(pair, &bench_cfg)?;
 
-    // Realistic held inputs: what each FMU received after a short coupled run.
-    let warm_up = WARM_UP_STEPS.min(args.steps);
-    let mut c = Coupled::start(pair, &plan, false)?;
-    for n in 0..warm_up {
-        c.step(n)?;
-    }
-    let held = [c.inputs(0).clone(), c.inputs(1).clone()];
-    drop(c);
+    // The inputs of a real run: what each FMU received at every step of the coupled run.
+    let recorded = record(pair, &plan)?;
 
     let w = |out: &mut dyn Write, text: String| writeln!(out, "{text}").map_err(io);
     w(out, "cosim-run bench".into())?;
@@ -106,22 +135,18 @@ pub fn run(args: &BenchArgs, out: &mut impl Write) -> Result<()> {
         out,
         format!(
             "  {} steps of {} s per sample, best / median of {} samples; {} connections; \
-             single-FMU inputs held at the coupled values of t = {} s",
+             each FMU alone replays the inputs it received in the coupled run (sets not timed)",
             args.steps,
             h,
             args.repeat,
             plan.connections.len(),
-            warm_up as f64 * h
         ),
     )?;
     out.flush().map_err(io)?;
 
     let repeat = args.repeat.max(1) as usize;
     for side in 0..2 {
-        let samples = (0..repeat)
-            .map(|_| single(pair[side], side, &held[side], args.steps, h))
-            .collect::<Result<_>>()?;
-        let f = figure(samples);
+        let f = single(pair[side], side, &recorded[side], h, repeat)?;
         let call = match pair[side].fmi_version() {
             crate::fmu::FmiVersion::Fmi2 => "fmi2DoStep",
             crate::fmu::FmiVersion::Fmi3 => "fmi3DoStep",

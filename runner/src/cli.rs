@@ -36,7 +36,8 @@ options:
 
 bench (prints figures; defaults: dist/HeavyVehicle7Dof.fmu, dist/CfabcController.fmu,
 20000 steps of 0.001 s, best of 5, a 20 s coupled run):
-  ns per DoStep of each FMU alone (inputs held), ns per coupled step
+  ns per DoStep of each FMU alone (replaying the inputs it received in a
+  coupled run of the whole experiment), ns per coupled step
   (get, set and DoStep of both), and the native runner's wall time and
   real-time factor for the whole run.";
 
