@@ -377,7 +377,8 @@ def test_a_controller_failing_mid_run_is_reported_and_the_suite_finishes(whole_s
     out, _, proc, results = whole_suite
     failing = results[results["controller"] == "failing"]
     assert len(failing) == len(load_folder(SCENARIOS))
-    assert (failing["status"] == "error").all()
+    odd = failing.loc[failing["status"] != "error", ["scenario", "status", "message"]]
+    assert odd.empty, odd.to_string()
     assert (failing["failed_fmu"] == "controller").all() and (failing["fmi_status"] == "Fatal").all()
     assert (failing["fail_time"] == 0.05).all()  # Failing's fault.time
     assert failing["message"].str.contains("fmi2DoStep").all()
