@@ -737,13 +737,10 @@ impl Controller {
         }
         rk4(core, &held, basis, next, &mut bufs, last);
 
-        if let Some(j) = next.iter().position(|v| !v.is_finite()) {
-            let name = if j < SCALARS {
-                STATE_NAMES[j / PER_CHANNEL][j % PER_CHANNEL]
-            } else {
-                WEIGHT_NAMES[((j - SCALARS) / core.nodes).min(2)]
-            };
-            return Err(non_finite(name, next[j], t));
+        // One branch-free test (an early-exit search over the 108 states cost 3 % of the
+        // step); only a failure searches for the first.
+        if !all_finite(next) {
+            return Err(first_non_finite_state(next, core.nodes, t));
         }
 
         std::mem::swap(&mut self.state, &mut self.scratch.next);
@@ -760,7 +757,27 @@ impl Controller {
         self.last_substeps
     }
 
+    /// Refuses a non-finite measurement (and, with the external reference, a non-finite
+    /// reference), naming the first. The common case, all finite, is one branch-free test.
+    #[inline]
     fn check_inputs(&self, t: f64, meas: &Measurements) -> Result<(), ControlError> {
+        let body = [meas.z, meas.vz, meas.pitch, meas.pitch_rate, meas.roll, meas.roll_rate];
+        let mut finite = body
+            .iter()
+            .chain(&meas.deflection)
+            .fold(true, |ok, v| ok & v.is_finite());
+        if self.core.params.reference_mode == ReferenceMode::External {
+            finite &= meas.reference.iter().flatten().fold(true, |ok, v| ok & v.is_finite());
+        }
+        if finite {
+            return Ok(());
+        }
+        self.name_non_finite_input(t, meas)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn name_non_finite_input(&self, t: f64, meas: &Measurements) -> Result<(), ControlError> {
         let body = [meas.z, meas.vz, meas.pitch, meas.pitch_rate, meas.roll, meas.roll_rate];
         let bad = |name: &'static str, value: f64| ControlError::NonFiniteInput { name, value, time: t };
         for (name, &value) in BODY_INPUT_NAMES.iter().zip(&body) {
@@ -909,10 +926,86 @@ impl Controller {
     }
 }
 
+/// Whether every value is finite, in one pass with no branch: `x * 0.0` is 0 for a finite
+/// `x` and NaN for an infinite or NaN one, and a sum is NaN when a term is. Four partial
+/// sums let the compiler put them in SIMD lanes.
+fn all_finite(values: &[f64]) -> bool {
+    let mut acc = [0.0; 4];
+    let chunks = values.chunks_exact(4);
+    for (a, x) in acc.iter_mut().zip(chunks.remainder()) {
+        *a += x * 0.0;
+    }
+    for chunk in chunks {
+        for (a, x) in acc.iter_mut().zip(chunk) {
+            *a += x * 0.0;
+        }
+    }
+    !(acc[0] + acc[1] + acc[2] + acc[3]).is_nan()
+}
+
+/// The error for the first non-finite value of `state` (which has one).
+#[cold]
+#[inline(never)]
+fn first_non_finite_state(state: &[f64], nodes: usize, time: f64) -> ControlError {
+    let j = state.iter().position(|v| !v.is_finite()).unwrap_or(0);
+    let name = if j < SCALARS {
+        STATE_NAMES[j / PER_CHANNEL][j % PER_CHANNEL]
+    } else {
+        WEIGHT_NAMES[((j - SCALARS) / nodes).min(2)]
+    };
+    non_finite(name, state[j], time)
+}
+
 fn non_finite(name: &str, value: f64, time: f64) -> ControlError {
     ControlError::NonFiniteState {
         name: name.to_string(),
         value,
         time,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn all_finite_finds_any_non_finite_value_at_any_position() {
+        for len in [0, 1, 3, 4, 5, 108] {
+            let mut v = vec![0.0; len];
+            v.iter_mut()
+                .enumerate()
+                .for_each(|(i, x)| *x = (i as f64 - 50.0) * 1e300);
+            assert!(all_finite(&v), "{len}");
+            for j in 0..len {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut w = v.clone();
+                    w[j] = bad;
+                    assert!(!all_finite(&w), "{len} {j} {bad}");
+                }
+            }
+        }
+        assert!(all_finite(&[f64::MAX, -f64::MAX, 5e-324, -0.0]));
+    }
+
+    #[test]
+    fn the_first_non_finite_state_is_named() {
+        let nodes = 25;
+        let mut y = vec![0.0; SCALARS + 3 * nodes];
+        y[40] = f64::INFINITY;
+        y[SCALARS + 2 * nodes + 3] = f64::NAN;
+        let e = first_non_finite_state(&y, nodes, 1.5);
+        assert!(
+            matches!(e, ControlError::NonFiniteState { ref name, time, .. } if name == "heave.weights" && time == 1.5)
+        );
+        y[PER_CHANNEL + 2] = f64::NAN;
+        let e = first_non_finite_state(&y, nodes, 1.5);
+        assert!(
+            matches!(e, ControlError::NonFiniteState { ref name, .. } if name == STATE_NAMES[1][2]),
+            "{e:?}"
+        );
+        y[PER_CHANNEL + 2] = 0.0;
+        y[40] = 0.0;
+        let e = first_non_finite_state(&y, nodes, 1.5);
+        assert!(matches!(e, ControlError::NonFiniteState { ref name, .. } if name == "roll.weights"));
     }
 }
