@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Every figure of docs/performance.md, printed (nothing is asserted):
 #   1. the machine (CPU model, cores, memory, OS, toolchains);
-#   2. the Rust C-ABI benchmarks: ns per fmi2DoStep of each FMU and the native
-#      runner's real-time factor (../bench.sh, else `cosim-run bench`);
+#   2. the Rust C-ABI benchmarks: instructions and ns per fmi2DoStep of each FMU over the
+#      whole 20 s run beside the C floors (bench/step_cost.sh), ns per fmi2DoStep and the
+#      native runner's real-time factor (../bench.sh, else `cosim-run bench`);
 #   3. the 20 s paper run through fmpy, real FMUs against trivial ones (bench/fmpy_overhead.py);
 #   4. sweep throughput with 1 and 2 dask workers (bench/sweep_throughput.py).
 # The JSON of 3 and 4 goes to target/bench/.
