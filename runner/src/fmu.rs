@@ -340,7 +340,8 @@ impl Fmu {
             fmu: self,
             label,
             instance_name,
-            inst,
+            inst: Some(inst),
+            fatal: std::cell::Cell::new(false),
             experiment: (0.0, None),
             scratch: Vec::new(),
         })
@@ -516,12 +517,17 @@ enum Inst {
     Fmi3(Box<Instance3>),
 }
 
-/// A live instance. Dropping it frees the instance (fmi2FreeInstance / fmi3FreeInstance).
+/// A live instance. Dropping it frees the instance (fmi2FreeInstance / fmi3FreeInstance),
+/// unless a call returned Fatal: then the standard allows no further call, FreeInstance
+/// included (a PythonFMU controller was seen to crash the process in it), so the instance
+/// is left to the end of the process.
 pub struct Slave<'f> {
     fmu: &'f Fmu,
     label: String,
     instance_name: String,
-    inst: Inst,
+    /// `None` only while a fatally failed instance is being dropped.
+    inst: Option<Inst>,
+    fatal: std::cell::Cell<bool>,
     /// (start, stop) of [`Slave::setup_experiment`], for fmi3EnterInitializationMode.
     experiment: (f64, Option<f64>),
     /// FMI 2.0 Booleans are C ints: the conversion buffer, sized once.
@@ -531,13 +537,17 @@ pub struct Slave<'f> {
 impl Drop for Slave<'_> {
     fn drop(&mut self) {
         logcap::forget(&self.instance_name);
+        if self.fatal.get() {
+            std::mem::forget(self.inst.take());
+        }
     }
 }
 
-/// The status of one FMI call, from either standard, as the runner judges it.
+/// The status of one FMI call, from either standard, as the runner judges it; a failure
+/// says whether it was Fatal.
 enum Outcome {
     Ok,
-    Failed(String),
+    Failed(String, bool),
 }
 
 impl From<std::result::Result<Fmi2Res, Fmi2Error>> for Outcome {
@@ -545,8 +555,11 @@ impl From<std::result::Result<Fmi2Res, Fmi2Error>> for Outcome {
         match r {
             Ok(Fmi2Res::OK) | Ok(Fmi2Res::Warning) => Outcome::Ok,
             // Asynchronous stepping is never requested, so Pending is a protocol error.
-            Ok(Fmi2Res::Pending) => Outcome::Failed("Pending (asynchronous DoStep is not supported)".to_owned()),
-            Err(e) => Outcome::Failed(e.to_string()),
+            Ok(Fmi2Res::Pending) => Outcome::Failed("Pending (asynchronous DoStep is not supported)".to_owned(), false),
+            Err(e) => {
+                let fatal = matches!(e, Fmi2Error::Fatal);
+                Outcome::Failed(e.to_string(), fatal)
+            }
         }
     }
 }
@@ -561,7 +574,10 @@ impl From<std::result::Result<Fmi3Res, Fmi3Error>> for Outcome {
     fn from(r: std::result::Result<Fmi3Res, Fmi3Error>) -> Self {
         match r {
             Ok(Fmi3Res::OK) | Ok(Fmi3Res::Warning) => Outcome::Ok,
-            Err(e) => Outcome::Failed(e.to_string()),
+            Err(e) => {
+                let fatal = matches!(e, Fmi3Error::Fatal);
+                Outcome::Failed(e.to_string(), fatal)
+            }
         }
     }
 }
@@ -576,16 +592,18 @@ impl From<std::result::Result<(), Fmi3Error>> for Outcome {
 macro_rules! call {
     ($self:ident, $names:expr, $time:expr, |$i2:ident| $e2:expr, |$i3:ident| $e3:expr) => {{
         let names: [&'static str; 2] = $names;
-        match &mut $self.inst {
-            Inst::Fmi2($i2) => {
+        // After Fatal no call may be made (a field borrow, so the arms can read the name).
+        match if $self.fatal.get() { None } else { $self.inst.as_mut() } {
+            Some(Inst::Fmi2($i2)) => {
                 let outcome: Outcome = $e2.into();
                 $self.check(names[0], $time, outcome)
             }
-            Inst::Fmi3($i3) => {
+            Some(Inst::Fmi3($i3)) => {
                 logcap::calling(&$self.instance_name);
                 let outcome: Outcome = $e3.into();
                 $self.check(names[1], $time, outcome)
             }
+            None => Err($self.released(names[0])),
         }
     }};
 }
@@ -603,8 +621,17 @@ impl<'f> Slave<'f> {
     fn check(&self, call: &'static str, time: Option<f64>, outcome: Outcome) -> Result<()> {
         match outcome {
             Outcome::Ok => Ok(()),
-            Outcome::Failed(status) => Err(self.failure(call, time, status)),
+            Outcome::Failed(status, fatal) => {
+                if fatal {
+                    self.fatal.set(true);
+                }
+                Err(self.failure(call, time, status))
+            }
         }
+    }
+
+    fn released(&self, call: &'static str) -> Error {
+        self.failure(call, None, "no call after Fatal".to_owned())
     }
 
     fn failure(&self, call: &'static str, time: Option<f64>, status: String) -> Error {
@@ -621,12 +648,13 @@ impl<'f> Slave<'f> {
     /// experiment is passed on by [`Slave::enter_initialization_mode`].
     pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Result<()> {
         self.experiment = (start, stop);
-        match &mut self.inst {
-            Inst::Fmi2(i) => {
+        match if self.fatal.get() { None } else { self.inst.as_mut() } {
+            Some(Inst::Fmi2(i)) => {
                 let outcome = i.setup_experiment(None, start, stop).into();
                 self.check("fmi2SetupExperiment", None, outcome)
             }
-            Inst::Fmi3(_) => Ok(()),
+            Some(Inst::Fmi3(_)) => Ok(()),
+            None => Err(self.released("fmi2SetupExperiment")),
         }
     }
 
@@ -707,12 +735,13 @@ impl<'f> Slave<'f> {
     /// One communication step from `t` to `t + h`. An FMI 3.0 FMU that asks to
     /// terminate or returns early (never allowed here) ends the run with an error.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
-        match &mut self.inst {
-            Inst::Fmi2(i) => {
+        match if self.fatal.get() { None } else { self.inst.as_mut() } {
+            None => Err(self.released("fmi2DoStep")),
+            Some(Inst::Fmi2(i)) => {
                 let outcome = i.do_step(t, h, true).into();
                 self.check("fmi2DoStep", Some(t), outcome)
             }
-            Inst::Fmi3(i) => {
+            Some(Inst::Fmi3(i)) => {
                 logcap::calling(&self.instance_name);
                 let (mut event_needed, mut terminate, mut early, mut last) = (false, false, false, t);
                 let outcome = i
@@ -766,7 +795,7 @@ impl<'f> Slave<'f> {
                 |i| i.get_boolean(&port.bool_vr, scratch),
                 |i| i.get_boolean(&port.bool_vr, &mut port.boolean)
             )?;
-            if let Inst::Fmi2(_) = self.inst {
+            if let Some(Inst::Fmi2(_)) = self.inst {
                 for (b, &c) in port.boolean.iter_mut().zip(&self.scratch) {
                     *b = c != 0;
                 }
@@ -797,7 +826,7 @@ impl<'f> Slave<'f> {
             )?;
         }
         if !port.bool_vr.is_empty() {
-            if let Inst::Fmi2(_) = self.inst {
+            if let Some(Inst::Fmi2(_)) = self.inst {
                 self.scratch.clear();
                 self.scratch.extend(port.boolean.iter().map(|&b| i32::from(b)));
             }
