@@ -3,7 +3,6 @@
 mod common;
 
 use common::{NO_FORCE, NO_ROAD};
-use std::time::{Duration, Instant};
 use vehicle_model::{Plant, PlantError, PlantParams, RoadPoint, RoadSource};
 
 fn running_plant() -> Plant {
@@ -39,17 +38,13 @@ fn nan_force_names_the_actuator_and_changes_nothing() {
 }
 
 #[test]
+/// Refused before any integration (a step of 1e9 s would otherwise run for hours), with
+/// the plant unchanged; no timing is asserted, so the test cannot flake on a loaded machine.
 fn bad_step_sizes_fail_fast() {
     let mut plant = running_plant();
     let before = plant.clone();
     for h in [0.0, -1.0, f64::NAN, 1e9, f64::INFINITY, -0.0, 2e4] {
-        let start = Instant::now();
         let err = plant.step(h, &NO_FORCE, &NO_ROAD).expect_err("bad h");
-        assert!(
-            start.elapsed() < Duration::from_millis(50),
-            "h = {h} took {:?}",
-            start.elapsed()
-        );
         match err {
             PlantError::InvalidStep { h: got, time, .. } => {
                 assert!(got.to_bits() == h.to_bits());

@@ -16,17 +16,26 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 /// instead of used; cleared when the instance is freed. An FNV-1a hash of the model
 /// identifier and the version, so each FMU and version has its own.
 fn handle_magic<M: FmuModel>(api: Api) -> u64 {
-    let version: &[u8] = match api {
-        Api::Fmi2 => b"/fmi2",
-        Api::Fmi3 => b"/fmi3",
-    };
-    M::MODEL_IDENTIFIER
-        .bytes()
-        .chain(version.iter().copied())
-        .fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
-            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-        })
-        | 1
+    // Evaluated at compile time: this runs on every call of every function.
+    match api {
+        Api::Fmi2 => const { fnv1a(M::MODEL_IDENTIFIER.as_bytes(), b"/fmi2") },
+        Api::Fmi3 => const { fnv1a(M::MODEL_IDENTIFIER.as_bytes(), b"/fmi3") },
+    }
+}
+
+const fn fnv1a(identifier: &[u8], version: &[u8]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325_u64;
+    let mut i = 0;
+    while i < identifier.len() + version.len() {
+        let b = if i < identifier.len() {
+            identifier[i]
+        } else {
+            version[i - identifier.len()]
+        };
+        h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        i += 1;
+    }
+    h | 1
 }
 
 #[repr(C)]
