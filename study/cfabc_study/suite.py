@@ -23,6 +23,14 @@ Exit codes: 0 when every run of our four strategies succeeded (an external contr
 failures are reported, not fatal), 1 for an error before the runs or a failed run of
 ours, 2 for a bad option.
 
+A plant or a controller may also be an SSP system (an ``.ssp`` archive or a folder holding
+``SystemStructure.ssd``) whose own connectors carry the interface's names: ``cosim-run
+describe`` says what it exposes (``systems``), the suite sets the scenario parameters
+through its parameter connectors by name, and a scenario that needs a parameter (or an
+output of the metrics) the plant does not expose is not run but reported as "not
+applicable", naming what is missing (``applicability``); so is one whose value is
+outside the plant's declared range. ``fmus/`` holds the archive (a folder zipped).
+
 PythonFMU controllers (their generationTool says so) are supported: their binary
 expects the Python library in the process, as it is under fmpy, so the task preloads
 this interpreter's ``libpython`` into ``cosim-run`` (``LD_PRELOAD``; Linux only).
@@ -32,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import hashlib
 import io
 import json
@@ -53,6 +62,7 @@ from typing import Any
 
 from . import names as N
 from . import suite_metrics as sm
+from . import systems
 from .names import CONTROLLER_FMU, PLANT_FMU, fmu_dir
 from .options import positive
 from .suite_scenarios import EventRoad, Scenario, ScenarioError, load_folder, select
@@ -80,6 +90,8 @@ BUILTIN = (("passive", "Passive", N.MODE_PASSIVE), ("cbc", "CBC", N.MODE_CBC),
 EXAMPLES = (("tests/python/skyhook/skyhook.py", "Skyhook"), ("tests/python/modal_pid/modal_pid.py", "ModalPid"))
 
 STATUS_OK = "ok"
+#: a scenario the plant cannot run (``applicability``): its rows, never run, say why
+STATUS_NOT_APPLICABLE = "not applicable"
 
 
 class SuiteError(Exception):
@@ -105,33 +117,62 @@ class Variable:
 
 
 @dataclass(frozen=True)
+class Component:
+    """One FMU of an SSP system, as ``cosim-run describe`` lists it."""
+
+    path: str
+    model_identifier: str
+    fmi_version: str
+    generation_tool: str
+
+
+@dataclass(frozen=True)
 class FmuInfo:
+    """What the suite knows of a plant or a controller: an FMU (``kind`` "fmu") or an SSP
+    system (``kind`` "ssp", whose variables are the system's own connectors)."""
+
     path: str
     model_identifier: str
     fmi_version: str
     generation_tool: str
     variables: dict[str, Variable] = field(repr=False)
+    kind: str = "fmu"
+    components: tuple[Component, ...] = ()
+    #: for a system: the runner's word that some component is a PythonFMU
+    system_python_fmu: bool = False
 
     @property
     def python_fmu(self) -> bool:
-        return self.generation_tool.startswith("PythonFMU")
+        """True when the model needs libpython in the process (an FMU or a component made by PythonFMU)."""
+        return self.system_python_fmu if self.kind == "ssp" else self.generation_tool.startswith("PythonFMU")
 
     def by_causality(self, causality: str) -> dict[str, Variable]:
         return {n: v for n, v in self.variables.items() if v.causality == causality}
 
     def summary(self) -> dict[str, str]:
-        return {"path": self.path, "model": self.model_identifier, "fmi": self.fmi_version,
-                "tool": self.generation_tool}
+        out = {"path": self.path, "model": self.model_identifier, "fmi": self.fmi_version,
+               "tool": self.generation_tool, "kind": self.kind}
+        if self.kind == "ssp":
+            out["components"] = ", ".join(f"{c.path} ({c.model_identifier}, FMI {c.fmi_version})"
+                                          for c in self.components)
+        return out
 
 
-def _float(text: str | None) -> float | None:
+def _float(text: str | float | None) -> float | None:
+    """A number of a model description (text) or of describe's JSON (a number), else None."""
     try:
         return None if text is None else float(text)
-    except ValueError:
+    except (TypeError, ValueError):
         return None
 
 
 def fmu_bytes(path: Path) -> bytes:
+    """The bytes that run: an FMU's or an SSP archive's, or a folder system zipped."""
+    if systems.is_system(path):
+        try:
+            return systems.system_bytes(path)
+        except systems.SspError as exc:
+            raise SuiteError(str(exc)) from None
     if not path.is_file():
         raise SuiteError(f"FMU not found: {path}")
     try:
@@ -145,9 +186,14 @@ def digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()[:12]
 
 
-def read_fmu(path: Path, data: bytes | None = None) -> FmuInfo:
+def read_fmu(path: Path, data: bytes | None = None, runner=None) -> FmuInfo:
     """The model description of an FMI 2.0 or 3.0 Co-Simulation FMU (SuiteError if it is not
-    one), from ``data`` (the file's bytes) if given."""
+    one), from ``data`` (the file's bytes) if given; for an SSP system (``systems.is_system``)
+    what ``cosim-run describe`` says of it, ``runner()`` giving the runner's path."""
+    if systems.is_system(path):
+        if runner is None:
+            raise SuiteError(f"{path}: an SSP system is read by cosim-run describe, and no runner was given")
+        return read_system(path, fmu_bytes(path) if data is None else data, runner())
     try:
         source = io.BytesIO(data) if data is not None else io.BytesIO(fmu_bytes(path))
         with zipfile.ZipFile(source) as z:
@@ -174,6 +220,31 @@ def read_fmu(path: Path, data: bytes | None = None) -> FmuInfo:
                                    _float(attrs.get("min")), _float(attrs.get("max")))
     return FmuInfo(str(path), cs.get("modelIdentifier", path.stem), version, root.get("generationTool", ""),
                    variables)
+
+
+def read_system(path: Path, data: bytes, runner: str | Path) -> FmuInfo:
+    """An SSP system (``data``: its archive's bytes) as ``cosim-run describe`` sees it."""
+    try:
+        doc = systems.describe_bytes(runner, path, data)
+    except systems.SspError as exc:
+        raise SuiteError(str(exc)) from None
+    if doc.get("kind") != "ssp":
+        raise SuiteError(f"{path}: cosim-run describe says it is a {doc.get('kind')!r}, not an SSP system")
+    variables: dict[str, Variable] = {}
+    for v in doc["variables"]:
+        if not isinstance(v, dict) or not isinstance(v.get("name"), str):
+            raise SuiteError(f"{path}: cosim-run describe listed a variable without a name: {v!r}")
+        start = v.get("start")
+        variables[v["name"]] = Variable(v["name"], v.get("causality") or "local", v.get("type") or "",
+                                        v.get("unit"), None if start is None else str(start),
+                                        _float(v.get("min")), _float(v.get("max")))
+    components = tuple(Component(c.get("path") or c.get("name", ""), c.get("modelIdentifier", ""),
+                                 c.get("fmiVersion", ""), c.get("generationTool", ""))
+                       for c in doc.get("components", []))
+    versions = sorted({c.fmi_version for c in components if c.fmi_version})
+    fmi = "SSP (FMI " + ", ".join(versions) + ")" if versions else "SSP"
+    return FmuInfo(str(path), doc.get("name") or path.stem, fmi, doc.get("generationTool") or "", variables,
+                   "ssp", components, bool(doc.get("pythonFmu")))
 
 
 def _unit_problem(v: Variable, unit: str) -> str | None:
@@ -211,36 +282,57 @@ def qualify_controller(info: FmuInfo) -> tuple[list[str], list[str]]:
     return reads, others
 
 
-def qualify_plant(info: FmuInfo, scenarios: Sequence[Scenario]) -> None:
-    """The plant must feed the measurements, take the actuator forces, have every output the
-    metrics read and every parameter the scenarios set, within its declared ranges."""
+def qualify_plant(info: FmuInfo, scenarios: Sequence[Scenario] = ()) -> None:
+    """The plant must feed the measurements and take the actuator forces: every scenario
+    needs them (SuiteError naming what is missing). What a single scenario needs beyond
+    that (the parameters it sets, the outputs its metrics read) is ``applicability``'s."""
     who = Path(info.path).name
     outputs, inputs = info.by_causality("output"), info.by_causality("input")
-    missing = [n for n in [*MEASUREMENTS, *sm.PLANT_SIGNALS] if n not in outputs]
-    missing = list(dict.fromkeys(missing))
+    missing = [n for n in MEASUREMENTS if n not in outputs]
     missing_in = [n for n in ACTUATORS if n not in inputs]
-    absent = [n for n in sm.PLANT_CONSTANTS if n not in info.variables]
     problems = []
     if missing:
         problems.append(f"missing outputs {', '.join(missing)}")
     if missing_in:
         problems.append(f"missing inputs {', '.join(missing_in)}")
-    if absent:
-        problems.append(f"missing variables {', '.join(absent)}")
     if problems:
         raise SuiteError(f"plant {who} cannot run the suite: {'; '.join(problems)}")
-    for sc in scenarios:
-        for name, value in sc.plant_values().items():
-            v = info.variables.get(name)
-            if v is None or v.causality not in ("parameter", "input"):
-                raise SuiteError(f"scenario {sc.name}: plant {who} has no parameter {name}")
-            if (v.min is not None and value < v.min) or (v.max is not None and value > v.max):
-                raise SuiteError(f"scenario {sc.name}: {name} = {value:g} is outside the plant's range "
-                                 f"[{v.min if v.min is not None else '-inf'}, {v.max if v.max is not None else 'inf'}]")
+
+
+def applicability(info: FmuInfo, sc: Scenario) -> str:
+    """"" if the plant can run scenario ``sc``; else why not, naming every parameter the
+    scenario sets that the plant does not expose (or whose value is outside the plant's
+    range) and every output its metrics read that the plant lacks. Such a scenario is
+    reported as not applicable: run without them it would run with wrong values."""
+    outputs = info.by_causality("output")
+    params = [n for n in sc.plant_values() if n not in info.variables
+              or info.variables[n].causality not in ("parameter", "input")]
+    signals = [n for n in sm.PLANT_SIGNALS if n not in outputs]
+    constants = [n for n in sm.PLANT_CONSTANTS if n not in info.variables and n not in params]
+    problems = []
+    if params:
+        problems.append(f"no parameter {', '.join(params)}")
+    if signals:
+        problems.append(f"no output {', '.join(signals)}")
+    if constants:
+        problems.append(f"no variable {', '.join(constants)} (the metrics read it)")
+    for name, value in sc.plant_values().items():
+        v = info.variables.get(name)
+        if name in params or v is None:
+            continue
+        if (v.min is not None and value < v.min) or (v.max is not None and value > v.max):
+            problems.append(f"{name} = {value:g} is outside the plant's range "
+                            f"[{v.min if v.min is not None else '-inf'}, {v.max if v.max is not None else 'inf'}]")
+    if isinstance(sc.road, EventRoad) and not constants:
+        unknown = [n for n in (N.plant_lx(i) for i in N.STATIONS) if _float(info.variables[n].start) is None]
+        if unknown:
+            problems.append(f"no start value of {', '.join(unknown)} (the wheelbase, to check the event fits the run)")
+    return f"plant {Path(info.path).name}: {'; '.join(problems)}" if problems else ""
 
 
 def event_fits(sc: Scenario, plant: FmuInfo) -> None:
-    """An event scenario must let the rear wheels clear the event before the run ends."""
+    """An event scenario must let the rear wheels clear the event before the run ends
+    (for a scenario the plant can run, ``applicability``)."""
     if not isinstance(sc.road, EventRoad):
         return
     lx = [_float(plant.variables[N.plant_lx(i)].start) for i in N.STATIONS]
@@ -272,9 +364,9 @@ def builtin_controllers(path: Path) -> list[Controller]:
             for key, label, mode in BUILTIN]
 
 
-def external_controller(path: Path, data: bytes, taken: set[str]) -> Controller:
-    """The controller of ``data`` (the bytes of the FMU at ``path``), if it speaks the interface."""
-    info = read_fmu(path, data)
+def external_controller(path: Path, info: FmuInfo, taken: set[str]) -> Controller:
+    """The controller at ``path`` (an FMU or an SSP system; ``info``: ``read_fmu`` of it), if it
+    speaks the interface."""
     reads, others = qualify_controller(info)
     base = re.sub(r"[^a-z0-9]+", "-", info.model_identifier.lower()).strip("-") or "controller"
     key, n = base, 2
@@ -308,6 +400,8 @@ class Settings:
     timeout: float = 600.0
     #: the Python shared library to preload for PythonFMU controllers ("" if none is needed)
     libpython: str = ""
+    #: the plant is (or holds) a PythonFMU: every run needs the preload
+    plant_python_fmu: bool = False
 
     def outputs(self) -> list[str]:
         return ([f"plant:{n}" for n in sm.PLANT_SIGNALS + sm.PLANT_CONSTANTS]
@@ -325,7 +419,7 @@ class Settings:
         return cmd
 
     def environment(self, task: Task) -> dict[str, str] | None:
-        if not task.controller.python_fmu:
+        if not (task.controller.python_fmu or self.plant_python_fmu):
             return None
         env = dict(os.environ)
         env["LD_PRELOAD"] = " ".join(p for p in (self.libpython, env.get("LD_PRELOAD", "")) if p)
@@ -421,6 +515,13 @@ def run_task(task: Task, settings: Settings) -> dict[str, Any]:
     return row
 
 
+def not_applicable_row(task: Task, why: str) -> dict[str, Any]:
+    """The row of a task that is not run: its scenario needs what the plant lacks."""
+    row = empty_row(task)
+    row.update(status=STATUS_NOT_APPLICABLE, message=why, worker_pid=-1)
+    return row
+
+
 def make_tasks(scenarios: Sequence[Scenario], controllers: Sequence[Controller], seeds: Sequence[int] | None,
                max_duration: float | None) -> list[Task]:
     tasks: list[Task] = []
@@ -483,11 +584,13 @@ def build_examples(folder: Path) -> list[Path]:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     root = repo_root()
     p.add_argument("--controller", dest="controllers", type=Path, nargs="+", action="extend", default=[],
-                   metavar="FMU", help="a controller FMU that speaks the interface (repeatable)")
+                   metavar="FMU", help="a controller that speaks the interface: an FMU, an SSP archive or a folder "
+                   "with SystemStructure.ssd (repeatable)")
     p.add_argument("--example-controllers", action="store_true",
                    help="also build and run the repository's PythonFMU examples (skyhook, modal PID)")
     p.add_argument("--plant", type=Path, default=None,
-                   help="the plant FMU (default: HeavyVehicle7Dof.fmu of --dist)")
+                   help="the plant: an FMU, an SSP archive or a folder with SystemStructure.ssd "
+                   "(default: HeavyVehicle7Dof.fmu of --dist)")
     p.add_argument("--scenarios", action=ListOption, parse=_names, default=None, metavar="NAME",
                    help="scenario names or groups (paper, random-road, discrete-event, load-event) (default: all)")
     p.add_argument("--scenario-dir", type=Path, default=root / "scenarios",
@@ -520,6 +623,8 @@ class Plan:
     out: Path
     #: the FMUs to write to OUT/fmus/ before the runs, by file name
     files: dict[str, bytes] = field(default_factory=dict)
+    #: scenario name -> why the plant cannot run it (``applicability``); its tasks are not run
+    not_applicable: dict[str, str] = field(default_factory=dict)
 
 
 def plan_from_args(args: argparse.Namespace) -> Plan:
@@ -536,16 +641,21 @@ def plan_from_args(args: argparse.Namespace) -> Plan:
     # Every FMU is read once: the bytes checked here are the bytes that run (run() writes
     # them to OUT/fmus/), so rebuilding dist/ during a long suite cannot mix two builds.
     for path in (plant_path, ours):
-        if not path.is_file() and path.parent == folder:
+        if not path.is_file() and not systems.is_system(path) and path.parent == folder:
             raise SuiteError(f"FMU not found: {path} (build the FMUs with `cargo run --release -p packaging`)")
     snapshot = (args.out / "fmus").resolve()
     files: dict[str, bytes] = {}
+    # found (or built) once, and only here when an SSP system needs describing
+    runner = functools.cache(lambda: find_runner(args.runner, build=not args.no_build))
     plant_data = fmu_bytes(plant_path)
-    plant = read_fmu(plant_path, plant_data)
-    qualify_plant(plant, scenarios)
+    plant = read_fmu(plant_path, plant_data, runner)
+    qualify_plant(plant)
+    not_applicable = {sc.name: why for sc in scenarios if (why := applicability(plant, sc))}
     for sc in scenarios:
-        event_fits(sc, plant)
-    files[f"plant-{plant_path.name}"] = plant_data
+        if sc.name not in not_applicable:
+            event_fits(sc, plant)
+    plant_file = f"plant-{systems.snapshot_name(plant_path)}"
+    files[plant_file] = plant_data
     ours_data = fmu_bytes(ours)
     ours_info = read_fmu(ours, ours_data)
     _, ours_unconnected = qualify_controller(ours_info)
@@ -559,18 +669,19 @@ def plan_from_args(args: argparse.Namespace) -> Plan:
         paths += build_examples(args.out / "controllers")
     for path in paths:
         data = fmu_bytes(path)
-        c = external_controller(path, data, {c.key for c in controllers})
-        name = f"{c.key}-{path.name}"
+        info = read_fmu(path, data, runner)
+        c = external_controller(path, info, {c.key for c in controllers})
+        name = f"{c.key}-{systems.snapshot_name(path)}"
         files[name] = data
         controllers.append(dataclasses.replace(c, path=str(snapshot / name)))
-        fmus[c.key] = {**read_fmu(path, data).summary(), "sha256": digest(data)}
-    libpython = shared_libpython() if any(c.python_fmu for c in controllers) else ""
-    runner = find_runner(args.runner, build=not args.no_build)
+        fmus[c.key] = {**info.summary(), "sha256": digest(data)}
+    needs_python = plant.python_fmu or any(c.python_fmu for c in controllers)
+    libpython = shared_libpython() if needs_python else ""
     series = args.out / "series"
     tasks = make_tasks(scenarios, controllers, args.seeds, args.max_duration)
-    settings = Settings(str(runner.resolve()), str(snapshot / f"plant-{plant_path.name}"), str(series.resolve()),
-                        args.timeout, libpython)
-    return Plan(scenarios, controllers, tasks, settings, plant, fmus, args.out, files)
+    settings = Settings(str(runner().resolve()), str(snapshot / plant_file), str(series.resolve()),
+                        args.timeout, libpython, plant.python_fmu)
+    return Plan(scenarios, controllers, tasks, settings, plant, fmus, args.out, files, not_applicable)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -580,11 +691,15 @@ def run(args: argparse.Namespace) -> int:
 
     plan = plan_from_args(args)
     n_ext = sum(c.external for c in plan.controllers)
+    runnable = [t for t in plan.tasks if t.scenario.name not in plan.not_applicable]
+    n_na = len(plan.not_applicable)
+    skipped = "" if not n_na else \
+        f" ({n_na} scenario{'s' if n_na > 1 else ''} not applicable to the plant: {len(runnable)} runs)"
     print(f"{PROG}: {len(plan.scenarios)} scenarios x {len(plan.controllers)} controllers "
-          f"({', '.join(c.label for c in plan.controllers)}) = {len(plan.tasks)} runs", flush=True)
+          f"({', '.join(c.label for c in plan.controllers)}) = {len(plan.tasks)} runs{skipped}", flush=True)
     snapshot = Path(plan.settings.plant).parent
     snapshot.mkdir(parents=True, exist_ok=True)
-    for old in snapshot.glob("*.fmu"):
+    for old in [*snapshot.glob("*.fmu"), *snapshot.glob(f"*{systems.SSP_SUFFIX}")]:
         old.unlink()
     for name, data in plan.files.items():
         (snapshot / name).write_bytes(data)
@@ -592,16 +707,21 @@ def run(args: argparse.Namespace) -> int:
     series.mkdir(parents=True, exist_ok=True)
     for old in series.glob("*.parquet"):  # a previous suite's series would be mistaken for this one's
         old.unlink()
-    t0 = time.perf_counter()
-    with dask_client(args.workers, args.scheduler) as client:
-        started = time.perf_counter()
-        print(f"{PROG}: dask cluster with {describe_client(client)} (up in {started - t0:.1f} s)", flush=True)
-        rows = run_on(client, plan.tasks, plan.settings, show_progress=not args.no_progress)
-        finished = time.perf_counter()
-    results = pd.DataFrame(rows)
+    t0 = started = finished = time.perf_counter()
+    rows = [not_applicable_row(t, plan.not_applicable[t.scenario.name]) for t in plan.tasks
+            if t.scenario.name in plan.not_applicable]
+    if runnable:  # no cluster for nothing (dask's progress bar would wait forever)
+        with dask_client(args.workers, args.scheduler) as client:
+            started = time.perf_counter()
+            print(f"{PROG}: dask cluster with {describe_client(client)} (up in {started - t0:.1f} s)", flush=True)
+            rows += run_on(client, runnable, plan.settings, show_progress=not args.no_progress)
+            finished = time.perf_counter()
+    results = pd.DataFrame(sorted(rows, key=lambda r: r["task"]))
+    ran = results["status"] != STATUS_NOT_APPLICABLE
     meta = {
         "command": getattr(args, "command_line", None) or " ".join(shlex.quote(a) for a in sys.argv),
-        "runs": len(results), "failed": int((results["status"] != STATUS_OK).sum()),
+        "runs": int(ran.sum()), "failed": int((ran & (results["status"] != STATUS_OK)).sum()),
+        "not_applicable": plan.not_applicable,
         "run_seconds": finished - started, "total_seconds": time.perf_counter() - t0,
         "cluster": args.scheduler or f"LocalCluster({args.workers or default_workers()} workers)",
         "max_duration": args.max_duration, "seeds": args.seeds, "fmus": plan.fmus,
@@ -611,9 +731,11 @@ def run(args: argparse.Namespace) -> int:
     meta["report_seconds"] = time.perf_counter() - finished
     meta["total_seconds"] = time.perf_counter() - t0
     (plan.out / "suite.json").write_text(json.dumps(meta, indent=2, default=str))
-    failed = results[results["status"] != STATUS_OK]
-    print(f"{PROG}: {len(results)} runs in {meta['run_seconds']:.1f} s on the cluster, "
+    failed = results[ran & (results["status"] != STATUS_OK)]
+    print(f"{PROG}: {meta['runs']} runs in {meta['run_seconds']:.1f} s on the cluster, "
           f"{meta['total_seconds']:.1f} s in all; wrote {', '.join(str(p) for p in paths)}", flush=True)
+    for name, why in plan.not_applicable.items():
+        print(f"{PROG}: {name}: {STATUS_NOT_APPLICABLE}: {why}", flush=True)
     for _, r in failed.iterrows():
         when = f" at t = {r['fail_time']:g} s" if math.isfinite(r["fail_time"]) else ""
         print(f"{PROG}: {r['label']} in {r['scenario']}: {r['status']}{when}: {r['message']}", flush=True)

@@ -57,6 +57,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from . import systems
 from .names import CONTROLLER_FMU, PLANT_FMU, fmu_dir
 from .options import FMI_HELP, fmi_version, positive, positive_int
 
@@ -302,9 +303,19 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def fmu_start_values(path: Path) -> dict[str, str | None]:
+def fmu_start_values(path: Path, runner: Path | None = None) -> dict[str, str | None]:
     """Every variable of an FMU, FMI 2.0 or 3.0, with its start value as written (None if it
-    has none); raises SweepError if the file is not an FMU."""
+    has none); raises SweepError if the file is not an FMU. For an SSP system (an archive or
+    a folder with SystemStructure.ssd), its own connectors as ``runner describe`` gives them."""
+    if systems.is_system(path):
+        if runner is None:
+            raise SweepError(f"{path}: an SSP system is read by cosim-run describe, and no runner was given")
+        try:
+            doc = systems.describe(runner, path)
+        except systems.SspError as exc:
+            raise SweepError(str(exc)) from None
+        return {v["name"]: None if v.get("start") is None else str(v["start"])
+                for v in doc["variables"] if isinstance(v, dict) and isinstance(v.get("name"), str)}
     if not path.is_file():
         raise SweepError(f"FMU not found: {path} (build the FMUs with `cargo run --release -p packaging`)")
     try:
@@ -323,9 +334,26 @@ def fmu_start_values(path: Path) -> dict[str, str | None]:
     return out
 
 
-def fmu_variable_names(path: Path) -> set[str]:
-    """The variable names of an FMU, FMI 2.0 or 3.0 (raises SweepError if it is not one)."""
-    return set(fmu_start_values(path))
+def fmu_variable_names(path: Path, runner: Path | None = None) -> set[str]:
+    """The variable names of an FMU, FMI 2.0 or 3.0, or of an SSP system (its connectors;
+    ``runner`` describes it); raises SweepError if it is neither."""
+    return set(fmu_start_values(path, runner))
+
+
+#: the design variables each side must have
+PLANT_DESIGN_VARIABLES = ("load.ratio", "road.Gq", "road.speed", "road.seed")
+CONTROLLER_DESIGN_VARIABLES = ("mode",)
+
+
+def check_design_variables(plant: Path, plant_names: set[str], controller: Path, controller_names: set[str]) -> None:
+    """Every run sets the design variables; a plant or a controller (an SSP system, say)
+    that does not expose them could not run one scenario of the design."""
+    for who, path, names, wanted in (("plant", plant, plant_names, PLANT_DESIGN_VARIABLES),
+                                     ("controller", controller, controller_names, CONTROLLER_DESIGN_VARIABLES)):
+        missing = [n for n in wanted if n not in names]
+        if missing:
+            raise SweepError(f"{who} {path.name} has no {', '.join(missing)} (the sweep sets "
+                             f"{', '.join(wanted)} in every run)")
 
 
 def check_names(names: Sequence[str], plant: set[str], controller: set[str], what: str) -> None:
@@ -575,6 +603,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", dest="fixed", type=_assignment, action="append", default=[], metavar="NAME=VALUE",
                    help="a parameter held fixed in every run (plant:NAME or controller:NAME if both have it)")
     p.add_argument("--out", type=Path, default=root / "results" / "sweep", help="output folder (default: %(default)s)")
+    p.add_argument("--plant", type=Path, default=None,
+                   help="the plant: an FMU, an SSP archive or a folder with SystemStructure.ssd "
+                   "(default: HeavyVehicle7Dof.fmu of --dist)")
+    p.add_argument("--controller", type=Path, default=None,
+                   help="the controller, likewise; it must have the design's mode "
+                   "(default: CfabcController.fmu of --dist)")
     add_run_arguments(p)
     p.add_argument("--plot-metric", choices=tuple(METRICS), default="rms_az",
                    help="metric of the heat map (default: %(default)s)")
@@ -649,7 +683,12 @@ def plan_from_args(args: argparse.Namespace) -> Plan:
     if args.design == "grid" and args.samples is not None:
         raise SweepError("--samples applies to --design montecarlo only")
     plant, controller = fmu_pair(args)
-    plant_names, controller_names = fmu_variable_names(plant), fmu_variable_names(controller)
+    plant, controller = getattr(args, "plant", None) or plant, getattr(args, "controller", None) or controller
+    runner = None
+    if systems.is_system(plant) or systems.is_system(controller):  # described by the runner
+        runner = find_runner(args.runner, build=not args.no_build)
+    plant_names, controller_names = fmu_variable_names(plant, runner), fmu_variable_names(controller, runner)
+    check_design_variables(plant, plant_names, controller, controller_names)
     check_names([n for n, _ in args.fixed], plant_names, controller_names, "--set")
     gain_sets = tuple(args.gains) if args.gains else ((),)
     for gains in gain_sets:
