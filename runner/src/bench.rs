@@ -107,7 +107,10 @@ fn io(e: std::io::Error) -> Error {
 }
 
 pub fn run(args: &BenchArgs, out: &mut impl Write) -> Result<()> {
-    let fmus = [Fmu::load(&args.fmus[0])?, Fmu::load(&args.fmus[1])?];
+    let fmus = [
+        Fmu::load_with(&args.fmus[0], &args.limits)?,
+        Fmu::load_with(&args.fmus[1], &args.limits)?,
+    ];
     let pair = [&fmus[0], &fmus[1]];
     let h = args.step;
     sim::step_count(args.steps as f64 * h, h)?;
@@ -180,7 +183,10 @@ pub fn run(args: &BenchArgs, out: &mut impl Write) -> Result<()> {
     let mut recorded = 0;
     for _ in 0..repeat {
         let start = Instant::now();
-        let loaded = [Fmu::load(&args.fmus[0])?, Fmu::load(&args.fmus[1])?];
+        let loaded = [
+            Fmu::load_with(&args.fmus[0], &args.limits)?,
+            Fmu::load_with(&args.fmus[1], &args.limits)?,
+        ];
         let result = sim::run([&loaded[0], &loaded[1]], &paper)?;
         drop(loaded);
         total_s.push(start.elapsed().as_secs_f64());

@@ -4,6 +4,7 @@
 use std::ffi::OsString;
 use std::path::PathBuf;
 
+use crate::archive::Limits;
 use crate::error::{Error, Result};
 use crate::sim::RunConfig;
 
@@ -29,6 +30,8 @@ options:
                            both FMUs); repeatable
   --csv OUT                write the time series (time + outputs) as CSV; - for stdout
   --json OUT               write the metrics as JSON; - for stdout
+  --max-unpacked-size SIZE refuse an FMU that unpacks to more than SIZE bytes, while
+                           it unpacks (suffixes KiB, MiB, GiB; default 1GiB)
   -v, --verbose            print the connections and the FMUs' log messages on stderr
   --fmu-logging            instantiate with loggingOn = true (implies --verbose)
   -h, --help               this text
@@ -55,6 +58,8 @@ pub struct RunArgs {
     pub csv: Option<Sink>,
     pub json: Option<Sink>,
     pub verbose: bool,
+    /// How far the FMUs may unpack.
+    pub limits: Limits,
 }
 
 #[derive(Clone, Debug)]
@@ -65,6 +70,7 @@ pub struct BenchArgs {
     pub repeat: u32,
     pub stop_time: f64,
     pub verbose: bool,
+    pub limits: Limits,
 }
 
 #[derive(Clone, Debug)]
@@ -120,6 +126,26 @@ fn count(option: &str, text: &str) -> Result<u64> {
     }
 }
 
+/// A size in bytes: a whole number, optionally followed by KiB, MiB or GiB.
+fn size(option: &str, text: &str) -> Result<u64> {
+    let t = text.trim();
+    let digits = t.find(|c: char| !c.is_ascii_digit()).unwrap_or(t.len());
+    let (number, suffix) = t.split_at(digits);
+    let scale: u64 = match suffix.trim() {
+        "" | "B" => 1,
+        "KiB" => 1 << 10,
+        "MiB" => 1 << 20,
+        "GiB" => 1 << 30,
+        _ => 0,
+    };
+    match number.parse::<u64>().ok().and_then(|n| n.checked_mul(scale)) {
+        Some(n) if n > 0 => Ok(n),
+        _ => Err(usage(format!(
+            "{option}: not a positive size in bytes (a whole number, optionally with KiB, MiB or GiB): '{text}'"
+        ))),
+    }
+}
+
 fn once<T>(slot: &mut Option<T>, option: &str, value: T) -> Result<()> {
     if slot.is_some() {
         return Err(usage(format!("{option} given twice")));
@@ -162,6 +188,7 @@ pub fn parse(args: impl IntoIterator<Item = OsString>) -> Result<Command> {
     let mut outputs: Option<Vec<String>> = None;
     let mut verbose = false;
     let mut fmu_logging = false;
+    let mut max_unpacked = None;
 
     while let Some((arg, inline)) = args.next() {
         match arg.as_str() {
@@ -205,6 +232,10 @@ pub fn parse(args: impl IntoIterator<Item = OsString>) -> Result<Command> {
                 }
                 outputs.get_or_insert_with(Vec::new).extend(names);
             }
+            "--max-unpacked-size" => {
+                let v = args.value(&arg, inline)?;
+                once(&mut max_unpacked, &arg, size(&arg, &v)?)?
+            }
             "--csv" if !bench => once(&mut csv, &arg, sink(args.value(&arg, inline)?))?,
             "--json" if !bench => once(&mut json, &arg, sink(args.value(&arg, inline)?))?,
             "--steps" if bench => {
@@ -246,6 +277,10 @@ pub fn parse(args: impl IntoIterator<Item = OsString>) -> Result<Command> {
         return Err(usage(format!("unexpected argument '{}'", extra.display())));
     }
 
+    let limits = Limits {
+        max_unpacked_bytes: max_unpacked.unwrap_or(Limits::DEFAULT_MAX_UNPACKED_BYTES),
+        ..Limits::default()
+    };
     if bench {
         return Ok(Command::Bench(BenchArgs {
             fmus: [
@@ -257,6 +292,7 @@ pub fn parse(args: impl IntoIterator<Item = OsString>) -> Result<Command> {
             repeat: repeat.unwrap_or(5),
             stop_time: stop_time.unwrap_or(20.0),
             verbose,
+            limits,
         }));
     }
     let (Some(plant), Some(controller)) = (plant, controller) else {
@@ -280,6 +316,7 @@ pub fn parse(args: impl IntoIterator<Item = OsString>) -> Result<Command> {
         csv,
         json,
         verbose,
+        limits,
     })))
 }
 
@@ -345,9 +382,44 @@ mod tests {
             &["a", "b", "--step", "1", "--step", "2"],
             &["bench", "--csv", "x"],
             &["bench", "x.fmu"],
+            &["a", "b", "--max-unpacked-size", "0"],
+            &["a", "b", "--max-unpacked-size", "0MiB"],
+            &["a", "b", "--max-unpacked-size", "lots"],
+            &["a", "b", "--max-unpacked-size", "8MB"],
+            &["a", "b", "--max-unpacked-size", "1.5GiB"],
+            &["a", "b", "--max-unpacked-size", "-1"],
+            &["a", "b", "--max-unpacked-size", "MiB"],
+            &["a", "b", "--max-unpacked-size", "99999999999GiB"],
+            &["a", "b", "--max-unpacked-size"],
+            &["a", "b", "--max-unpacked-size=1", "--max-unpacked-size=2"],
         ] {
             assert!(matches!(p(bad), Err(Error::Usage(_))), "{bad:?}");
         }
+    }
+
+    #[test]
+    fn max_unpacked_size() {
+        for (text, bytes) in [
+            ("1000", 1000),
+            ("7B", 7),
+            ("8KiB", 8 << 10),
+            ("8MiB", 8 << 20),
+            ("8 MiB", 8 << 20),
+            ("2GiB", 2 << 30),
+        ] {
+            let Ok(Command::Run(r)) = p(&["a", "b", "--max-unpacked-size", text]) else {
+                panic!("{text}: parse failed")
+            };
+            assert_eq!(r.limits.max_unpacked_bytes, bytes, "{text}");
+        }
+        let Ok(Command::Run(r)) = p(&["a", "b"]) else {
+            panic!("parse failed")
+        };
+        assert_eq!(r.limits, Limits::default());
+        let Ok(Command::Bench(b)) = p(&["bench", "--max-unpacked-size=3GiB"]) else {
+            panic!("parse failed")
+        };
+        assert_eq!(b.limits.max_unpacked_bytes, 3 << 30);
     }
 
     #[test]

@@ -38,6 +38,31 @@ pub enum Error {
         source: zip::result::ZipError,
     },
 
+    /// An archive entry that could write outside the folder it is unpacked into, or
+    /// that is neither a file nor a directory; refused before anything is written.
+    #[error("{}: refused entry '{entry}': {reason}", path.display())]
+    UnsafeArchive {
+        path: PathBuf,
+        entry: String,
+        reason: String,
+    },
+
+    /// Refused while unpacking, at the first byte past the cap.
+    #[error(
+        "{}: refused: unpacks to more than {limit} bytes (reached in entry '{entry}'); \
+         raise the cap with --max-unpacked-size",
+        path.display()
+    )]
+    ArchiveTooLarge { path: PathBuf, entry: String, limit: u64 },
+
+    #[error("{}: refused: more than {limit} entries", path.display())]
+    TooManyEntries { path: PathBuf, limit: usize },
+
+    /// XML refused before parsing (a DOCTYPE, or not well-formed); `file` names the
+    /// file and, inside an archive, the archive.
+    #[error("{file}: {detail}")]
+    Xml { file: String, detail: String },
+
     #[error("{}: invalid modelDescription.xml: {detail}", path.display())]
     ModelDescription { path: PathBuf, detail: String },
 

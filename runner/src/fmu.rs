@@ -7,7 +7,6 @@
 
 use std::collections::HashMap;
 use std::ffi::CString;
-use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use fmi::fmi2::import::Fmi2Import;
@@ -17,9 +16,11 @@ use fmi::fmi2::{Fmi2Error, Fmi2Res};
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS as Instance3;
 use fmi::fmi3::{CoSimulation as _, Common as _, Fmi3Error, Fmi3Model as _, Fmi3Res, GetSet as _};
-use fmi::import;
+use fmi::schema::minimal::MinModelDescription;
+use fmi::schema::traits::FmiModelDescription as _;
 use fmi::traits::FmiImport;
 
+use crate::archive::{self, Limits};
 use crate::error::{Error, Result};
 use crate::logcap;
 use crate::md3;
@@ -229,23 +230,51 @@ struct Loaded {
 
 impl Fmu {
     /// Unzips and reads an FMI 2.0 or FMI 3.0 Co-Simulation FMU, whichever its
-    /// modelDescription.xml declares.
+    /// modelDescription.xml declares, within the default [`Limits`].
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        Self::load_with(path, &Limits::default())
+    }
+
+    /// [`Fmu::load`] within `limits`: the archive is unpacked by [`archive::unpack`]
+    /// (entries that leave the folder, links and archives that expand past the cap are
+    /// refused), and modelDescription.xml passes [`archive::check_xml`] before any
+    /// parser sees it.
+    pub fn load_with(path: impl AsRef<Path>, limits: &Limits) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         if !path.is_file() {
             return Err(Error::FmuNotFound(path));
         }
-        let load_err = |source| Error::Load {
-            path: path.clone(),
-            source,
-        };
+        let dir = archive::unpack(&path, limits).map_err(|e| match e {
+            // Not a zip at all: the file is no FMU, said as for every unloadable FMU.
+            Error::Archive { path, source } => Error::Load {
+                path,
+                source: fmi::Error::ArchiveStructure(source.to_string()),
+            },
+            other => other,
+        })?;
+        // rust-fmi passes the resource directory as a UTF-8 string.
+        if dir.path().to_str().is_none() {
+            return Err(Error::Io {
+                path,
+                what: "unzip into a UTF-8 path",
+                source: std::io::Error::other(format!(
+                    "the temporary directory {} is not valid UTF-8",
+                    dir.path().display()
+                )),
+            });
+        }
+        let xml = read_model_description(&path, dir.path())?;
+        archive::check_xml(&format!("modelDescription.xml in {}", path.display()), &xml)?;
         // Peek first: each standard's parser fails on the other's file without saying so.
-        let peek = import::peek_descr_path(&path).map_err(load_err)?;
+        let peek = MinModelDescription::deserialize(&xml).map_err(|e| Error::ModelDescription {
+            path: path.clone(),
+            detail: e.to_string(),
+        })?;
         let version = peek.fmi_version.trim();
         let loaded = if version.starts_with("2.") {
-            load_fmi2(&path)?
+            load_fmi2(&path, dir, &xml)?
         } else if version.starts_with("3.") {
-            load_fmi3(&path)?
+            load_fmi3(&path, dir, &xml)?
         } else {
             return Err(Error::UnsupportedVersion {
                 path,
@@ -348,10 +377,17 @@ impl Fmu {
     }
 }
 
-fn load_fmi2(path: &Path) -> Result<Loaded> {
-    let import: Fmi2Import = import::from_path(path).map_err(|source| Error::Load {
-        path: path.to_path_buf(),
-        source,
+fn load_fmi2(path: &Path, dir: tempfile::TempDir, xml: &str) -> Result<Loaded> {
+    // The import owns the directory: it lives as long as the Fmu.
+    let import = <Fmi2Import as FmiImport>::new(dir, xml).map_err(|e| match e {
+        fmi::Error::Schema(e) => Error::ModelDescription {
+            path: path.to_path_buf(),
+            detail: e.to_string(),
+        },
+        source => Error::Load {
+            path: path.to_path_buf(),
+            source,
+        },
     })?;
     let md = import.model_description();
     let Some(cs) = md.co_simulation.as_ref() else {
@@ -390,41 +426,12 @@ fn load_fmi2(path: &Path) -> Result<Loaded> {
     })
 }
 
-fn load_fmi3(path: &Path) -> Result<Loaded> {
-    let io = |what: &'static str| {
-        move |source| Error::Io {
-            path: path.to_path_buf(),
-            what,
-            source,
-        }
-    };
-    let file = File::open(path).map_err(io("open"))?;
-    let mut archive = zip::ZipArchive::new(file).map_err(|source| Error::Archive {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let dir = tempfile::Builder::new()
-        .prefix("cosim-run-")
-        .tempdir()
-        .map_err(io("create a directory to unzip"))?;
-    archive.extract(dir.path()).map_err(|source| Error::Archive {
-        path: path.to_path_buf(),
-        source,
-    })?;
+fn load_fmi3(path: &Path, dir: tempfile::TempDir, xml: &str) -> Result<Loaded> {
     let bad = |detail: String| Error::ModelDescription {
         path: path.to_path_buf(),
         detail,
     };
-    // rust-fmi passes the resource directory as a UTF-8 string.
-    if dir.path().to_str().is_none() {
-        return Err(io("unzip into a UTF-8 path")(std::io::Error::other(format!(
-            "the temporary directory {} is not valid UTF-8",
-            dir.path().display()
-        ))));
-    }
-    let xml =
-        std::fs::read_to_string(dir.path().join("modelDescription.xml")).map_err(io("read modelDescription.xml"))?;
-    let md = md3::parse(&xml).map_err(bad)?;
+    let md = md3::parse(xml).map_err(bad)?;
     let Some(model_identifier) = md.co_simulation.clone() else {
         return Err(Error::NotCoSimulation { path: path.into() });
     };
@@ -469,6 +476,26 @@ fn load_fmi3(path: &Path) -> Result<Loaded> {
         default_stop: md.stop_time,
         default_step: md.step_size,
     })
+}
+
+/// The unpacked modelDescription.xml; its size is bounded by the unpacking cap.
+fn read_model_description(path: &Path, dir: &Path) -> Result<String> {
+    let file = dir.join("modelDescription.xml");
+    match std::fs::read(&file) {
+        Ok(bytes) => String::from_utf8(bytes).map_err(|e| Error::Xml {
+            file: format!("modelDescription.xml in {}", path.display()),
+            detail: format!("not UTF-8 (byte {})", e.utf8_error().valid_up_to()),
+        }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(Error::Load {
+            path: path.to_path_buf(),
+            source: fmi::Error::ArchiveStructure("no modelDescription.xml at the top of the archive".into()),
+        }),
+        Err(source) => Err(Error::Io {
+            path: path.to_path_buf(),
+            what: "read modelDescription.xml",
+            source,
+        }),
+    }
 }
 
 /// A parsed start value, typed for its setter.

@@ -18,6 +18,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod archive;
 pub mod bench;
 pub mod cli;
 pub mod error;

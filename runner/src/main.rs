@@ -32,7 +32,10 @@ fn write_to(sink: &Sink, what: impl FnOnce(&mut dyn Write) -> io::Result<()>) ->
 }
 
 fn run(args: &RunArgs) -> Result<()> {
-    let fmus = [Fmu::load(&args.fmus[0])?, Fmu::load(&args.fmus[1])?];
+    let fmus = [
+        Fmu::load_with(&args.fmus[0], &args.limits)?,
+        Fmu::load_with(&args.fmus[1], &args.limits)?,
+    ];
     let plan = cosim_runner::sim::Plan::new([&fmus[0], &fmus[1]], &args.config)?;
     if args.verbose {
         eprintln!("cosim-run: {} connections:", plan.connections.len());
