@@ -9,14 +9,24 @@ use crate::error::{Error, Result};
 use crate::sim::RunConfig;
 
 pub const USAGE: &str = "\
-usage: cosim-run [OPTIONS] --plant PLANT.fmu --controller CONTROLLER.fmu
-       cosim-run [OPTIONS] PLANT.fmu CONTROLLER.fmu
+usage: cosim-run [OPTIONS] --plant PLANT --controller CONTROLLER
+       cosim-run [OPTIONS] PLANT CONTROLLER
+       cosim-run [OPTIONS] SYSTEM.ssp
+       cosim-run describe FMU_OR_SYSTEM
        cosim-run bench [--plant P] [--controller C] [--steps N] [--step H] [--repeat R] [--stop-time T]
 
 Couples two Co-Simulation FMUs by equal names (every input of one whose name
 equals an output of the other), runs them fixed-step and reports metrics. Each
 FMU may be FMI 2.0 or FMI 3.0, as its modelDescription.xml says (fmiVersion);
 FMI 3.0 Float64, Int32 and Boolean connect to FMI 2.0 Real, Integer and Boolean.
+
+PLANT and CONTROLLER may each be an FMU or an SSP 1.0 system (an .ssp archive, or
+a folder holding SystemStructure.ssd): a system is coupled through its own
+connectors, by name. SYSTEM.ssp alone runs the system with its connections,
+transformations, unit conversions and parameter bindings (docs/ssp.md); its CSV
+columns are the system's output connectors (or, without any, every FMU output),
+plus any component.variable named with --outputs. `describe` prints the
+variables of an FMU, or the connectors of a system, as JSON.
 
 options:
   --plant PATH             first FMU (\"plant\")
@@ -53,7 +63,8 @@ pub enum Sink {
 
 #[derive(Clone, Debug)]
 pub struct RunArgs {
-    pub fmus: [PathBuf; 2],
+    /// `[plant, controller]`, or one SSP system.
+    pub paths: Vec<PathBuf>,
     pub config: RunConfig,
     pub csv: Option<Sink>,
     pub json: Option<Sink>,
@@ -77,6 +88,8 @@ pub struct BenchArgs {
 pub enum Command {
     Run(Box<RunArgs>),
     Bench(BenchArgs),
+    /// `describe PATH`: the variables of an FMU or the connectors of a system, as JSON.
+    Describe(PathBuf, Limits),
     Help,
     Version,
 }
@@ -171,6 +184,9 @@ pub fn parse(args: impl IntoIterator<Item = OsString>) -> Result<Command> {
                 .map_err(|a| usage(format!("argument is not valid UTF-8: {a:?}")))
         })
         .collect::<Result<Vec<String>>>()?;
+    if items.first().is_some_and(|a| a == "describe") {
+        return describe(&items[1..]);
+    }
     let bench = items.first().is_some_and(|a| a == "bench");
     let mut args = Args {
         items: items
@@ -295,16 +311,20 @@ pub fn parse(args: impl IntoIterator<Item = OsString>) -> Result<Command> {
             limits,
         }));
     }
-    let (Some(plant), Some(controller)) = (plant, controller) else {
-        return Err(usage(
-            "two FMUs are needed: --plant PATH --controller PATH (or two positional paths)",
-        ));
+    let paths = match (plant, controller) {
+        (Some(plant), Some(controller)) => vec![plant, controller],
+        (Some(system), None) if crate::ssp::is_system(&system) => vec![system],
+        _ => {
+            return Err(usage(
+                "two FMUs are needed: --plant PATH --controller PATH (or two positional paths), or one SSP system",
+            ))
+        }
     };
     if csv == Some(Sink::Stdout) && json == Some(Sink::Stdout) {
         return Err(usage("--csv - and --json - cannot both write to stdout"));
     }
     Ok(Command::Run(Box::new(RunArgs {
-        fmus: [plant, controller],
+        paths,
         config: RunConfig {
             stop_time,
             step,
@@ -320,6 +340,41 @@ pub fn parse(args: impl IntoIterator<Item = OsString>) -> Result<Command> {
     })))
 }
 
+/// `describe PATH [--max-unpacked-size SIZE]`.
+fn describe(items: &[String]) -> Result<Command> {
+    let mut path = None;
+    let mut max_unpacked = None;
+    let mut rest = items.iter();
+    while let Some(arg) = rest.next() {
+        let (name, inline) = match arg.split_once('=') {
+            Some((n, v)) if n.starts_with("--") => (n, Some(v.to_owned())),
+            _ => (arg.as_str(), None),
+        };
+        match name {
+            "--max-unpacked-size" => {
+                let v = match inline {
+                    Some(v) => v,
+                    None => rest
+                        .next()
+                        .cloned()
+                        .ok_or_else(|| usage(format!("{name} needs a value")))?,
+                };
+                once(&mut max_unpacked, name, size(name, &v)?)?
+            }
+            a if a.starts_with('-') => return Err(usage(format!("unknown describe option '{a}' (see --help)"))),
+            _ => once(&mut path, "describe's PATH", PathBuf::from(arg))?,
+        }
+    }
+    let path = path.ok_or_else(|| usage("describe needs the path of an FMU or an SSP system"))?;
+    Ok(Command::Describe(
+        path,
+        Limits {
+            max_unpacked_bytes: max_unpacked.unwrap_or(Limits::DEFAULT_MAX_UNPACKED_BYTES),
+            ..Limits::default()
+        },
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -333,13 +388,23 @@ mod tests {
         let Ok(Command::Run(r)) = p(&["a.fmu", "b.fmu", "--stop-time=2", "--step", "0.001"]) else {
             panic!("parse failed")
         };
-        assert_eq!(r.fmus, [PathBuf::from("a.fmu"), PathBuf::from("b.fmu")]);
+        assert_eq!(r.paths, [PathBuf::from("a.fmu"), PathBuf::from("b.fmu")]);
         assert_eq!(r.config.stop_time, Some(2.0));
         assert_eq!(r.config.step, Some(0.001));
         let Ok(Command::Run(r)) = p(&["--controller", "c.fmu", "--plant", "p.fmu"]) else {
             panic!("parse failed")
         };
-        assert_eq!(r.fmus, [PathBuf::from("p.fmu"), PathBuf::from("c.fmu")]);
+        assert_eq!(r.paths, [PathBuf::from("p.fmu"), PathBuf::from("c.fmu")]);
+        let Ok(Command::Run(r)) = p(&["system.ssp", "--stop-time", "1"]) else {
+            panic!("parse failed")
+        };
+        assert_eq!(r.paths, [PathBuf::from("system.ssp")]);
+        let Ok(Command::Describe(path, _)) = p(&["describe", "x.ssp"]) else {
+            panic!("parse failed")
+        };
+        assert_eq!(path, PathBuf::from("x.ssp"));
+        assert!(p(&["describe"]).is_err());
+        assert!(p(&["describe", "a", "b"]).is_err());
     }
 
     #[test]

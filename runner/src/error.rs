@@ -63,6 +63,11 @@ pub enum Error {
     #[error("{file}: {detail}")]
     Xml { file: String, detail: String },
 
+    /// An SSP system that cannot be run as written: the detail names the element, its
+    /// line and the reason.
+    #[error("{}: {detail}", path.display())]
+    Ssp { path: PathBuf, detail: String },
+
     #[error("{}: invalid modelDescription.xml: {detail}", path.display())]
     ModelDescription { path: PathBuf, detail: String },
 

@@ -21,13 +21,18 @@
 pub mod archive;
 pub mod bench;
 pub mod cli;
+pub mod describe;
 pub mod error;
 pub mod fmu;
 pub mod logcap;
 pub mod md3;
+pub mod mdinfo;
 pub mod metrics;
+pub mod network;
 pub mod output;
 pub mod sim;
+pub mod ssp;
+pub mod units;
 
 pub use error::{Error, Result};
 pub use fmu::{FmiVersion, Fmu, VarType};

@@ -5,7 +5,9 @@ use std::io::{self, BufWriter, Write};
 use std::process::ExitCode;
 
 use cosim_runner::cli::{self, Command, RunArgs, Sink};
-use cosim_runner::{bench, logcap, output, Error, Fmu, Result};
+use cosim_runner::network::{self, NetPlan, Side};
+use cosim_runner::sim::RunResult;
+use cosim_runner::{bench, describe, logcap, output, ssp, Error, Fmu, Result};
 
 fn write_to(sink: &Sink, what: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> Result<()> {
     match sink {
@@ -31,29 +33,80 @@ fn write_to(sink: &Sink, what: impl FnOnce(&mut dyn Write) -> io::Result<()>) ->
     }
 }
 
-fn run(args: &RunArgs) -> Result<()> {
-    let fmus = [
-        Fmu::load_with(&args.fmus[0], &args.limits)?,
-        Fmu::load_with(&args.fmus[1], &args.limits)?,
-    ];
-    let plan = cosim_runner::sim::Plan::new([&fmus[0], &fmus[1]], &args.config)?;
+/// Loads each path as an FMU or an SSP system.
+enum Loaded {
+    Fmu(Box<Fmu>, Box<cosim_runner::mdinfo::MdInfo>),
+    System(Box<cosim_runner::ssp::LoadedSystem>),
+}
+
+fn load(path: &std::path::Path, args: &RunArgs) -> Result<Loaded> {
+    if ssp::is_system(path) {
+        return Ok(Loaded::System(Box::new(ssp::load(path, &args.limits)?)));
+    }
+    let fmu = Fmu::load_with(path, &args.limits)?;
+    let md = cosim_runner::mdinfo::read(path, args.limits.max_unpacked_bytes)?;
+    Ok(Loaded::Fmu(Box::new(fmu), Box::new(md)))
+}
+
+/// Two FMUs take the pair master of `sim`; anything with a system, the network.
+fn simulate(args: &RunArgs) -> Result<RunResult> {
+    if args.paths.len() == 2 && !args.paths.iter().any(|p| ssp::is_system(p)) {
+        let fmus = [
+            Fmu::load_with(&args.paths[0], &args.limits)?,
+            Fmu::load_with(&args.paths[1], &args.limits)?,
+        ];
+        let plan = cosim_runner::sim::Plan::new([&fmus[0], &fmus[1]], &args.config)?;
+        if args.verbose {
+            eprintln!("cosim-run: {} connections:", plan.connections.len());
+            for c in &plan.connections {
+                eprintln!("  {c}");
+            }
+            eprintln!(
+                "cosim-run: {} s in {} steps of {} s",
+                plan.stop_time, plan.steps, plan.step
+            );
+        }
+        return cosim_runner::sim::run_plan([&fmus[0], &fmus[1]], &plan, args.config.logging_on);
+    }
+    let loaded = args.paths.iter().map(|p| load(p, args)).collect::<Result<Vec<_>>>()?;
+    let sides: Vec<Side> = loaded
+        .iter()
+        .map(|l| match l {
+            Loaded::Fmu(fmu, md) => Side::Fmu { fmu, md },
+            Loaded::System(s) => Side::System(s),
+        })
+        .collect();
+    let plan = NetPlan::new(&sides, &args.config)?;
     if args.verbose {
-        eprintln!("cosim-run: {} connections:", plan.connections.len());
-        for c in &plan.connections {
-            eprintln!("  {c}");
+        eprintln!(
+            "cosim-run: {} FMUs, {} links:",
+            plan.members.len(),
+            plan.link_text.len()
+        );
+        for l in &plan.link_text {
+            eprintln!("  {l}");
         }
         eprintln!(
             "cosim-run: {} s in {} steps of {} s",
             plan.stop_time, plan.steps, plan.step
         );
     }
-    let result = cosim_runner::sim::run_plan([&fmus[0], &fmus[1]], &plan, args.config.logging_on)?;
+    network::run(&network::member_fmus(&sides), &plan, args.config.logging_on)
+}
+
+fn run(args: &RunArgs) -> Result<()> {
+    let result = simulate(args)?;
     if let Some(sink) = &args.csv {
         write_to(sink, |w| output::write_csv(&result, &mut { w }))?;
     }
-    let paths = [args.fmus[0].to_string_lossy(), args.fmus[1].to_string_lossy()];
+    let path = |i: usize| {
+        args.paths
+            .get(i)
+            .map(|p| p.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    };
     if let Some(sink) = &args.json {
-        let doc = output::metrics_json(&result, [&paths[0], &paths[1]]);
+        let doc = output::metrics_json(&result, [&path(0), &path(1)]);
         write_to(sink, |w| w.write_all(doc.as_bytes()))?;
     }
     // The summary goes to stdout unless stdout carries a data file.
@@ -87,6 +140,10 @@ fn main() -> ExitCode {
         Command::Run(args) => {
             logcap::install(args.verbose);
             run(&args)
+        }
+        Command::Describe(path, limits) => {
+            logcap::install(false);
+            describe::describe(&path, &limits).map(|doc| print!("{doc}"))
         }
         Command::Bench(args) => {
             logcap::install(args.verbose);

@@ -24,11 +24,9 @@ fn station(name: &str, (prefix, suffix): (&str, &str)) -> Option<u32> {
     name.strip_prefix(prefix)?.strip_suffix(suffix)?.parse().ok()
 }
 
-fn stations(fmus: [&Fmu; 2], pattern: (&str, &str)) -> Vec<String> {
-    let mut found: Vec<(u32, String)> = fmus
-        .iter()
-        .flat_map(|f| f.outputs())
-        .filter_map(|v| station(&v.name, pattern).map(|i| (i, v.name.clone())))
+fn stations<'a>(outputs: impl Iterator<Item = &'a str>, pattern: (&str, &str)) -> Vec<String> {
+    let mut found: Vec<(u32, String)> = outputs
+        .filter_map(|v| station(v, pattern).map(|i| (i, v.to_owned())))
         .collect();
     found.sort();
     found.dedup();
@@ -37,11 +35,17 @@ fn stations(fmus: [&Fmu; 2], pattern: (&str, &str)) -> Vec<String> {
 
 /// Every output the metrics read, whichever FMU has it.
 pub fn signal_names(fmus: [&Fmu; 2]) -> Vec<String> {
+    let names: Vec<&str> = fmus.iter().flat_map(|f| f.outputs()).map(|v| v.name.as_str()).collect();
+    signal_names_from(names.into_iter())
+}
+
+/// Every output the metrics read, among the output names given.
+pub fn signal_names_from<'a>(outputs: impl Iterator<Item = &'a str> + Clone) -> Vec<String> {
     let mut names: Vec<String> = RMS_SIGNALS.iter().map(|s| s.to_string()).collect();
     names.push(HEAVE.into());
     names.push(HEAVE_REFERENCE.into());
-    names.extend(stations(fmus, DEFLECTION));
-    names.extend(stations(fmus, FORCE));
+    names.extend(stations(outputs.clone(), DEFLECTION));
+    names.extend(stations(outputs, FORCE));
     names
 }
 

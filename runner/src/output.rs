@@ -69,7 +69,7 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-fn json_string(s: &str) -> String {
+pub fn json_string(s: &str) -> String {
     let mut out = String::with_capacity(s.len() + 2);
     out.push('"');
     for ch in s.chars() {
@@ -98,7 +98,7 @@ fn json_number(x: f64) -> String {
     }
 }
 
-fn json_opt(x: Option<f64>) -> String {
+pub fn json_opt(x: Option<f64>) -> String {
     x.map_or_else(|| "null".to_owned(), json_number)
 }
 
@@ -162,15 +162,21 @@ pub fn metrics_json(result: &RunResult, paths: [&str; 2]) -> String {
 pub fn summary(result: &RunResult) -> String {
     let m = &result.metrics;
     let mut s = String::new();
+    // One SSP system alone has no second model and no pair connections.
+    let what = match result.model_identifiers[1].as_str() {
+        "" => format!("{}: ", result.model_identifiers[0]),
+        second => format!("{} + {second}: ", result.model_identifiers[0]),
+    };
+    let links = match result.model_identifiers[1].as_str() {
+        "" => String::new(),
+        _ => format!(", {} connections", result.connections.len()),
+    };
     let _ = writeln!(
         s,
-        "{} + {}: {} s at {} s ({} steps, {} connections) in {:.3} s wall ({:.0}x real time)",
-        result.model_identifiers[0],
-        result.model_identifiers[1],
+        "{what}{} s at {} s ({} steps{links}) in {:.3} s wall ({:.0}x real time)",
         real(result.stop_time),
         real(result.step),
         result.steps,
-        result.connections.len(),
         result.sim_seconds,
         result.stop_time / result.sim_seconds.max(1e-12)
     );

@@ -1,0 +1,1699 @@
+//! Any number of Co-Simulation FMUs joined by connections with transformations: the
+//! master for SSP systems, alone (`cosim-run SYSTEM.ssp`) or as the plant or the
+//! controller of a pair (`cosim-run --plant adapter.ssp --controller C.fmu`).
+//!
+//! A system is flattened into a graph whose nodes are FMU variables and system
+//! connectors, and whose edges are the SSD's connections (source to sink, each with the
+//! steps of its unit conversion and transformation, in the standard's order: unit
+//! conversion first, then the transformation in the target's unit). A pair adds the
+//! connections by equal names between the two sides' exposed names. Walking the graph
+//! through the connectors gives links from one FMU variable to another, so the loop
+//! touches FMUs only, exactly as [`crate::sim`] does for two:
+//!
+//! 1. instantiate every FMU (in SSD order, the plant's before the controller's),
+//!    set up the experiment, set the start values (parameter bindings, innermost first
+//!    so that the system's own win, then `--start-values`), enter and exit
+//!    initialization, each phase for every FMU;
+//! 2. for n = 0 .. N-1, t_n = n h: get every linked or recorded output, pass the links,
+//!    set every FMU's inputs, DoStep every FMU from t_n to t_n + h (Jacobi: no FMU sees
+//!    another's output of the same step, so the order of the FMUs does not matter);
+//! 3. record after initialization and after every step.
+//!
+//! Everything is resolved and checked in [`NetPlan::new`], before any FMU is
+//! instantiated.
+
+use std::collections::HashMap;
+use std::time::Instant;
+
+use crate::error::{Error, Result};
+use crate::fmu::{Causality, Fmu, Kind, Port, Slave, Slot, Value, VarType};
+use crate::mdinfo::MdInfo;
+use crate::metrics::{self, Metrics};
+use crate::sim::{self, Column, Connection, RunConfig, RunResult, ROLES};
+use crate::ssp::ssd::{self, ConnKind, ConnType, ParamValue, Transform};
+use crate::ssp::LoadedSystem;
+use crate::units::{self, Unit};
+
+/// One operation of a link, applied to the source value in order.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Step {
+    /// `factor * x + offset` (a unit conversion, or a LinearTransformation).
+    Affine {
+        factor: f64,
+        offset: f64,
+    },
+    /// Integer (and Enumeration) values mapped; others pass unchanged (SSP 1.0 4.5.2).
+    IntMap(Vec<(i64, i64)>),
+    BoolMap(Vec<(bool, bool)>),
+}
+
+fn apply(steps: &[Step], mut x: f64) -> f64 {
+    for s in steps {
+        x = match s {
+            Step::Affine { factor, offset } => factor * x + offset,
+            Step::IntMap(m) => m.iter().find(|(k, _)| *k as f64 == x).map_or(x, |(_, v)| *v as f64),
+            Step::BoolMap(m) => m
+                .iter()
+                .find(|(k, _)| f64::from(u8::from(*k)) == x)
+                .map_or(x, |(_, v)| f64::from(u8::from(*v))),
+        };
+    }
+    x
+}
+
+/// The inverse of a chain, when there is one (affine with factor != 0, one-to-one maps).
+fn inverse(steps: &[Step]) -> Option<Vec<Step>> {
+    let mut out = Vec::new();
+    for s in steps.iter().rev() {
+        out.push(match s {
+            Step::Affine { factor, offset } if *factor != 0.0 => Step::Affine {
+                factor: 1.0 / factor,
+                offset: -offset / factor,
+            },
+            Step::IntMap(m) => {
+                let inv: Vec<(i64, i64)> = m.iter().map(|(a, b)| (*b, *a)).collect();
+                let one_to_one = inv
+                    .iter()
+                    .enumerate()
+                    .all(|(i, (k, _))| inv[..i].iter().all(|(j, _)| j != k));
+                if !one_to_one {
+                    return None;
+                }
+                Step::IntMap(inv)
+            }
+            Step::BoolMap(m) => Step::BoolMap(m.iter().map(|(a, b)| (*b, *a)).collect()),
+            Step::Affine { .. } => return None,
+        });
+    }
+    Some(out)
+}
+
+/// Applies a chain to a start value.
+fn apply_value(steps: &[Step], v: &Value) -> Value {
+    match v {
+        Value::Real(x) => Value::Real(apply(steps, *x)),
+        Value::Integer(n) => Value::Integer(apply(steps, f64::from(*n)) as i32),
+        Value::Boolean(b) => Value::Boolean(apply(steps, f64::from(u8::from(*b))) != 0.0),
+        Value::String(s) => Value::String(s.clone()),
+    }
+}
+
+/// An FMU taking part, with where it sits.
+#[derive(Clone, Copy, Debug)]
+pub struct Member<'a> {
+    pub fmu: &'a Fmu,
+    pub md: &'a MdInfo,
+    /// Index into [`ROLES`] of the side it belongs to, in a pair.
+    pub side: usize,
+}
+
+/// One side of a run: an FMU, or an SSP system.
+#[derive(Clone, Copy, Debug)]
+pub enum Side<'a> {
+    Fmu { fmu: &'a Fmu, md: &'a MdInfo },
+    System(&'a LoadedSystem),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Node {
+    /// Component index, variable index in its FMU.
+    Var(usize, usize),
+    /// System instance, connector index.
+    Conn(usize, usize),
+}
+
+#[derive(Clone, Debug)]
+struct Edge {
+    from: Node,
+    to: Node,
+    steps: Vec<Step>,
+}
+
+/// A system instance of the flattened tree.
+struct SysInst<'a> {
+    def: &'a ssd::System,
+    /// The dot path of the system (`` for a top system).
+    prefix: String,
+    side: usize,
+    /// Elements by name: a component index or a system instance.
+    elements: HashMap<&'a str, Elem>,
+}
+
+#[derive(Clone, Copy)]
+enum Elem {
+    Component(usize),
+    System(usize),
+}
+
+struct Builder<'a> {
+    members: Vec<Member<'a>>,
+    /// Dot path of each component inside its side ("" for a side that is an FMU).
+    paths: Vec<String>,
+    systems: Vec<SysInst<'a>>,
+    /// The loaded system of each side, if it is one.
+    loaded: [Option<&'a LoadedSystem>; 2],
+    /// The top node set of each side: FMU variables or the top system's connectors.
+    tops: Vec<Top>,
+    edges: Vec<Edge>,
+}
+
+#[derive(Clone, Copy)]
+enum Top {
+    Fmu(usize),
+    System(usize),
+}
+
+fn var_type_name(ty: VarType) -> &'static str {
+    ty.as_str()
+}
+
+/// Whether a connector type and a variable type can be joined.
+fn compatible(a: VarType, b: VarType) -> bool {
+    a == b
+        || matches!(
+            (a, b),
+            (VarType::Integer, VarType::Enumeration) | (VarType::Enumeration, VarType::Integer)
+        )
+}
+
+fn conn_var_type(t: &ConnType) -> Option<VarType> {
+    Some(match t {
+        ConnType::Real { .. } => VarType::Real,
+        ConnType::Integer => VarType::Integer,
+        ConnType::Boolean => VarType::Boolean,
+        ConnType::String => VarType::String,
+        ConnType::Enumeration => VarType::Enumeration,
+        ConnType::Unspecified => return None,
+    })
+}
+
+/// Whether an end of a connection feeds it or is fed by it, seen from the system that
+/// holds the connection.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Flow {
+    Source,
+    Sink,
+}
+
+impl<'a> Builder<'a> {
+    fn ssp_err(&self, sys: usize, detail: String) -> Error {
+        let side = self.systems[sys].side;
+        let path = self.loaded[side].map(|l| l.path.clone()).unwrap_or_default();
+        Error::Ssp { path, detail }
+    }
+
+    fn add_component(&mut self, member: Member<'a>, path: String) -> usize {
+        self.members.push(member);
+        self.paths.push(path);
+        self.members.len() - 1
+    }
+
+    /// Flattens `def` (and its nested systems) of `side`.
+    fn add_system(
+        &mut self,
+        def: &'a ssd::System,
+        prefix: String,
+        side: usize,
+        loaded: &'a LoadedSystem,
+    ) -> Result<usize> {
+        let id = self.systems.len();
+        self.systems.push(SysInst {
+            def,
+            prefix: prefix.clone(),
+            side,
+            elements: HashMap::new(),
+        });
+        for element in &def.elements {
+            let path = format!("{prefix}{}", element.name());
+            let elem = match element {
+                ssd::Element::Component(c) => {
+                    let index = loaded
+                        .component(&path)
+                        .ok_or_else(|| self.ssp_err(id, format!("component '{path}' was not loaded")))?;
+                    let lc = &loaded.components[index];
+                    let k = self.add_component(
+                        Member {
+                            fmu: &lc.fmu,
+                            md: &lc.md,
+                            side,
+                        },
+                        path.clone(),
+                    );
+                    self.check_component_connectors(id, k, c)?;
+                    Elem::Component(k)
+                }
+                ssd::Element::System(s) => Elem::System(self.add_system(s, format!("{path}."), side, loaded)?),
+            };
+            self.systems[id].elements.insert(element.name(), elem);
+        }
+        for c in &def.connections {
+            self.add_connection(id, c, loaded)?;
+        }
+        Ok(id)
+    }
+
+    /// The SSD's declared connectors of a component must exist in its FMU, with the
+    /// same type and a compatible causality.
+    fn check_component_connectors(&self, sys: usize, k: usize, c: &ssd::Component) -> Result<()> {
+        let fmu = self.members[k].fmu;
+        for conn in &c.connectors {
+            let v = fmu.variable(&conn.name).ok_or_else(|| {
+                self.ssp_err(
+                    sys,
+                    format!(
+                        "<Connector> (line {}): component '{}' has no variable '{}' in its FMU {}",
+                        conn.line,
+                        self.paths[k],
+                        conn.name,
+                        fmu.model_identifier()
+                    ),
+                )
+            })?;
+            if let Some(t) = conn_var_type(&conn.ty) {
+                if !compatible(t, v.ty) {
+                    return Err(self.ssp_err(
+                        sys,
+                        format!(
+                            "<Connector> (line {}): '{}.{}' is declared {} but the FMU's variable is {}",
+                            conn.line,
+                            self.paths[k],
+                            conn.name,
+                            t.as_str(),
+                            v.type_name
+                        ),
+                    ));
+                }
+            }
+            let ok = match conn.kind {
+                ConnKind::Input => v.causality == Causality::Input,
+                ConnKind::Output => v.causality == Causality::Output,
+                ConnKind::Parameter => v.causality == Causality::Parameter,
+                ConnKind::CalculatedParameter => v.causality == Causality::CalculatedParameter,
+                ConnKind::Inout => false,
+            };
+            if !ok {
+                return Err(self.ssp_err(
+                    sys,
+                    format!(
+                        "<Connector> (line {}): '{}.{}' is declared kind=\"{}\" but the FMU's variable has causality {}",
+                        conn.line,
+                        self.paths[k],
+                        conn.name,
+                        conn.kind.as_str(),
+                        v.causality
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Resolves one end of a connection of system `sys`: its node, whether it is a
+    /// source or a sink there, its type and its unit.
+    fn endpoint(
+        &self,
+        sys: usize,
+        element: Option<&str>,
+        connector: &str,
+        line: usize,
+    ) -> Result<(Node, Flow, Option<VarType>, Option<String>)> {
+        let inst = &self.systems[sys];
+        let missing = |what: String| self.ssp_err(sys, format!("<Connection> (line {line}): {what}"));
+        match element {
+            None => {
+                let idx = inst
+                    .def
+                    .connectors
+                    .iter()
+                    .position(|c| c.name == connector)
+                    .ok_or_else(|| missing(format!("system '{}' has no connector '{connector}'", inst.def.name)))?;
+                let c = &inst.def.connectors[idx];
+                let flow = match c.kind {
+                    ConnKind::Input | ConnKind::Parameter => Flow::Source,
+                    ConnKind::Output | ConnKind::CalculatedParameter => Flow::Sink,
+                    ConnKind::Inout => return Err(missing(format!("inout connector '{connector}' is not supported"))),
+                };
+                Ok((
+                    Node::Conn(sys, idx),
+                    flow,
+                    conn_var_type(&c.ty),
+                    c.ty.unit().map(str::to_owned),
+                ))
+            }
+            Some(e) => match inst.elements.get(e) {
+                None => Err(missing(format!("system '{}' has no element '{e}'", inst.def.name))),
+                Some(Elem::Component(k)) => {
+                    let fmu = self.members[*k].fmu;
+                    let index = fmu
+                        .variables()
+                        .iter()
+                        .position(|v| v.name == connector)
+                        .ok_or_else(|| {
+                            missing(format!(
+                                "'{e}.{connector}': the FMU {} of component '{}' has no variable '{connector}'",
+                                fmu.model_identifier(),
+                                self.paths[*k]
+                            ))
+                        })?;
+                    let v = &fmu.variables()[index];
+                    let flow = match v.causality {
+                        Causality::Output | Causality::CalculatedParameter => Flow::Source,
+                        Causality::Input | Causality::Parameter => Flow::Sink,
+                        other => {
+                            return Err(missing(format!(
+                                "'{e}.{connector}' has causality {other}, which cannot be connected"
+                            )))
+                        }
+                    };
+                    Ok((Node::Var(*k, index), flow, Some(v.ty), self.var_unit(*k, index)))
+                }
+                Some(Elem::System(s)) => {
+                    let sub = &self.systems[*s];
+                    let idx = sub
+                        .def
+                        .connectors
+                        .iter()
+                        .position(|c| c.name == connector)
+                        .ok_or_else(|| missing(format!("system '{}' has no connector '{connector}'", sub.def.name)))?;
+                    let c = &sub.def.connectors[idx];
+                    let flow = match c.kind {
+                        ConnKind::Output | ConnKind::CalculatedParameter => Flow::Source,
+                        ConnKind::Input | ConnKind::Parameter => Flow::Sink,
+                        ConnKind::Inout => {
+                            return Err(missing(format!("inout connector '{connector}' is not supported")))
+                        }
+                    };
+                    Ok((
+                        Node::Conn(*s, idx),
+                        flow,
+                        conn_var_type(&c.ty),
+                        c.ty.unit().map(str::to_owned),
+                    ))
+                }
+            },
+        }
+    }
+
+    /// The unit of a component variable: the SSD connector's if declared, else the FMU's.
+    fn var_unit(&self, k: usize, index: usize) -> Option<String> {
+        let name = &self.members[k].fmu.variables()[index].name;
+        self.members[k].md.var(name).and_then(|v| v.unit.clone())
+    }
+
+    fn find_unit(&self, sys: usize, name: &str, near: Option<usize>) -> Option<Unit> {
+        let side = self.systems[sys].side;
+        if let Some(u) = self.loaded[side].and_then(|l| l.ssd.units.get(name)) {
+            return Some(u.clone());
+        }
+        if let Some(k) = near {
+            if let Some(u) = self.members[k].md.units.get(name) {
+                return Some(u.clone());
+            }
+        }
+        self.members
+            .iter()
+            .filter(|m| m.side == side)
+            .find_map(|m| m.md.units.get(name).cloned())
+    }
+
+    fn add_connection(&mut self, sys: usize, c: &ssd::Connection, _loaded: &LoadedSystem) -> Result<()> {
+        let a = self.endpoint(sys, c.start_element.as_deref(), &c.start_connector, c.line)?;
+        let b = self.endpoint(sys, c.end_element.as_deref(), &c.end_connector, c.line)?;
+        let err = |d: String| self.ssp_err(sys, format!("<Connection> {} (line {}): {d}", c.describe(), c.line));
+        let (src, dst) = match (a.1, b.1) {
+            (Flow::Source, Flow::Sink) => (a, b),
+            (Flow::Sink, Flow::Source) => (b, a),
+            (Flow::Source, Flow::Source) => {
+                return Err(err("both ends are sources (outputs or parameters feeding in)".into()))
+            }
+            (Flow::Sink, Flow::Sink) => return Err(err("both ends are sinks (inputs)".into())),
+        };
+        // A parameter may only be fed by a parameter (its value is set once, before
+        // initialization); an output cannot feed it.
+        let is_param_sink = match dst.0 {
+            Node::Var(k, i) => self.members[k].fmu.variables()[i].causality == Causality::Parameter,
+            Node::Conn(s, i) => {
+                let own = s == sys;
+                !own && self.systems[s].def.connectors[i].kind == ConnKind::Parameter
+            }
+        };
+        let is_param_source = match src.0 {
+            Node::Var(k, i) => self.members[k].fmu.variables()[i].causality == Causality::CalculatedParameter,
+            Node::Conn(s, i) => {
+                let kind = self.systems[s].def.connectors[i].kind;
+                kind == ConnKind::Parameter || kind == ConnKind::CalculatedParameter
+            }
+        };
+        if is_param_sink && !is_param_source {
+            return Err(err(
+                "causality mismatch: a parameter can only be fed by a parameter".into()
+            ));
+        }
+        let ty = match (src.2, dst.2) {
+            (Some(x), Some(y)) if !compatible(x, y) => {
+                return Err(err(format!(
+                    "type mismatch: the source is {}, the target is {}",
+                    var_type_name(x),
+                    var_type_name(y)
+                )))
+            }
+            (Some(x), _) | (None, Some(x)) => Some(x),
+            (None, None) => None,
+        };
+        let mut steps = Vec::new();
+        if let (Some(su), Some(du), false) = (&src.3, &dst.3, c.suppress_unit_conversion) {
+            if su != du {
+                let near = |n: Node| match n {
+                    Node::Var(k, _) => Some(k),
+                    Node::Conn(..) => None,
+                };
+                let from = self.find_unit(sys, su, near(src.0)).ok_or_else(|| {
+                    err(format!(
+                        "unit '{su}' has no definition (ssd:Units or the FMU's UnitDefinitions)"
+                    ))
+                })?;
+                let to = self.find_unit(sys, du, near(dst.0)).ok_or_else(|| {
+                    err(format!(
+                        "unit '{du}' has no definition (ssd:Units or the FMU's UnitDefinitions)"
+                    ))
+                })?;
+                let (factor, offset) = units::conversion(&from, &to).map_err(err)?;
+                if (factor, offset) != (1.0, 0.0) {
+                    steps.push(Step::Affine { factor, offset });
+                }
+            }
+        }
+        match &c.transform {
+            None => {}
+            Some(Transform::Linear { factor, offset }) => {
+                if ty.is_some_and(|t| t != VarType::Real) {
+                    return Err(err("a LinearTransformation applies to Real connectors only".into()));
+                }
+                steps.push(Step::Affine {
+                    factor: *factor,
+                    offset: *offset,
+                });
+            }
+            Some(Transform::Integer(m)) => {
+                if !ty.is_some_and(|t| matches!(t, VarType::Integer | VarType::Enumeration)) {
+                    return Err(err(
+                        "an IntegerMappingTransformation applies to Integer or Enumeration connectors only".into(),
+                    ));
+                }
+                steps.push(Step::IntMap(m.clone()));
+            }
+            Some(Transform::Boolean(m)) => {
+                if ty != Some(VarType::Boolean) {
+                    return Err(err(
+                        "a BooleanMappingTransformation applies to Boolean connectors only".into()
+                    ));
+                }
+                steps.push(Step::BoolMap(m.clone()));
+            }
+            Some(Transform::Enumeration(_)) => {
+                return Err(err(
+                    "EnumerationMappingTransformation (by item names) is not supported; map the values with an \
+                     IntegerMappingTransformation"
+                        .into(),
+                ))
+            }
+        }
+        if ty.is_some_and(|t| t.kind().is_none()) && !steps.is_empty() {
+            return Err(err("String connections cannot be transformed".into()));
+        }
+        self.edges.push(Edge {
+            from: src.0,
+            to: dst.0,
+            steps,
+        });
+        Ok(())
+    }
+}
+
+/// Where a recorded value comes from.
+#[derive(Clone, Debug)]
+enum Source {
+    /// A value read from component `comp`'s read port, then the chain.
+    Read { comp: usize, slot: Slot, steps: Vec<Step> },
+    /// A connector that holds a value set before initialization.
+    Constant(f64),
+}
+
+#[derive(Clone, Debug)]
+struct ColumnSpec {
+    name: String,
+    variable: String,
+    side: usize,
+    ty: VarType,
+    source: Source,
+}
+
+#[derive(Clone, Debug)]
+struct Link {
+    from: usize,
+    src: Slot,
+    to: usize,
+    dst: Slot,
+    steps: Vec<Step>,
+}
+
+/// Everything resolved from the sides and the configuration, before any FMU is
+/// instantiated.
+#[derive(Clone, Debug)]
+pub struct NetPlan {
+    pub stop_time: f64,
+    pub step: f64,
+    pub steps: u64,
+    /// The equal-name connections between the two sides of a pair.
+    pub connections: Vec<Connection>,
+    /// Per component: (side, dot path, role used for its instance).
+    pub members: Vec<(usize, String, String)>,
+    /// The links between FMU variables, as text, for `--verbose`.
+    pub link_text: Vec<String>,
+    names: [String; 2],
+    links: Vec<Link>,
+    reads: Vec<Port>,
+    writes: Vec<Port>,
+    start_values: Vec<Vec<(String, u32, Value)>>,
+    columns: Vec<ColumnSpec>,
+    selected: Vec<usize>,
+    metric_columns: Vec<(String, usize)>,
+}
+
+/// Splits an optional `plant:` / `controller:` prefix (pairs only).
+fn split_role(name: &str, pair: bool) -> (Option<usize>, &str) {
+    if pair {
+        for (i, role) in ROLES.iter().enumerate() {
+            if let Some(rest) = name.strip_prefix(role).and_then(|r| r.strip_prefix(':')) {
+                return (Some(i), rest);
+            }
+        }
+    }
+    (None, name)
+}
+
+fn kind_of(ty: VarType, what: &str) -> Result<Kind> {
+    ty.kind().ok_or_else(|| Error::UnsupportedType {
+        name: what.to_owned(),
+        ty: ty.as_str().to_owned(),
+        what: "connected",
+    })
+}
+
+fn param_value(p: &ssd::Parameter, ty: VarType, factor_offset: Option<(f64, f64)>) -> Option<Value> {
+    Some(match (&p.value, ty) {
+        (ParamValue::Real { value, .. }, VarType::Real) => {
+            let (f, o) = factor_offset.unwrap_or((1.0, 0.0));
+            Value::Real(if (f, o) == (1.0, 0.0) { *value } else { f * value + o })
+        }
+        (ParamValue::Integer(n), VarType::Integer | VarType::Enumeration) => Value::Integer(i32::try_from(*n).ok()?),
+        (ParamValue::Boolean(b), VarType::Boolean) => Value::Boolean(*b),
+        (ParamValue::String(s), VarType::String) => Value::String(s.clone()),
+        _ => return None,
+    })
+}
+
+impl<'a> Builder<'a> {
+    fn new() -> Self {
+        Builder {
+            members: Vec::new(),
+            paths: Vec::new(),
+            systems: Vec::new(),
+            loaded: [None, None],
+            tops: Vec::new(),
+            edges: Vec::new(),
+        }
+    }
+
+    fn node_type(&self, n: Node) -> Option<VarType> {
+        match n {
+            Node::Var(k, i) => Some(self.members[k].fmu.variables()[i].ty),
+            Node::Conn(s, i) => conn_var_type(&self.systems[s].def.connectors[i].ty).or_else(|| {
+                // An untyped connector takes the type of what it is connected to.
+                self.edges
+                    .iter()
+                    .find_map(|e| match (e.from == n, e.to == n) {
+                        (true, _) => Some(e.to),
+                        (_, true) => Some(e.from),
+                        _ => None,
+                    })
+                    .filter(|m| matches!(m, Node::Var(..)))
+                    .and_then(|m| self.node_type(m))
+            }),
+        }
+    }
+
+    fn node_unit(&self, n: Node) -> Option<String> {
+        match n {
+            Node::Var(k, i) => self.var_unit(k, i),
+            Node::Conn(s, i) => self.systems[s].def.connectors[i].ty.unit().map(str::to_owned),
+        }
+    }
+
+    /// `system.connector` or `component.variable` as a user reads it.
+    fn node_name(&self, n: Node) -> String {
+        match n {
+            Node::Var(k, i) => {
+                let v = &self.members[k].fmu.variables()[i].name;
+                if self.paths[k].is_empty() {
+                    v.clone()
+                } else {
+                    format!("{}.{v}", self.paths[k])
+                }
+            }
+            Node::Conn(s, i) => format!("{}{}", self.systems[s].prefix, self.systems[s].def.connectors[i].name),
+        }
+    }
+
+    fn incoming(&self, n: Node) -> Vec<&Edge> {
+        self.edges.iter().filter(|e| e.to == n).collect()
+    }
+
+    /// Follows the connections back from `n` to where its value comes from, with the
+    /// steps in source-to-sink order.
+    fn trace_back(&self, n: Node) -> (Node, Vec<Step>) {
+        let mut node = n;
+        let mut steps: Vec<Step> = Vec::new();
+        // Each system level adds at most one edge; the bound only guards a malformed graph.
+        for _ in 0..=self.edges.len() {
+            let Some(e) = self.edges.iter().find(|e| e.to == node) else {
+                break;
+            };
+            let mut s = e.steps.clone();
+            s.extend(steps);
+            steps = s;
+            node = e.from;
+        }
+        (node, steps)
+    }
+
+    /// The FMU variables a value set on `n` reaches, with the steps to each.
+    fn trace_forward(&self, n: Node, steps: Vec<Step>, out: &mut Vec<(usize, usize, Vec<Step>)>, depth: usize) {
+        if let Node::Var(k, i) = n {
+            out.push((k, i, steps));
+            return;
+        }
+        if depth > self.edges.len() {
+            return;
+        }
+        for e in self.edges.iter().filter(|e| e.from == n) {
+            let mut s = steps.clone();
+            s.extend(e.steps.iter().cloned());
+            self.trace_forward(e.to, s, out, depth + 1);
+        }
+    }
+
+    /// Finds a hierarchical name inside system `sys`: its own connector, or
+    /// `element.rest` (SSP 1.0 5.2.3: B.SP1, B.C.P2).
+    fn resolve_in_system(&self, sys: usize, name: &str) -> Option<Node> {
+        let inst = &self.systems[sys];
+        if let Some(i) = inst.def.connectors.iter().position(|c| c.name == name) {
+            return Some(Node::Conn(sys, i));
+        }
+        let (element, rest) = name.split_once('.')?;
+        match inst.elements.get(element)? {
+            Elem::Component(k) => self.members[*k]
+                .fmu
+                .variables()
+                .iter()
+                .position(|v| v.name == rest)
+                .map(|i| Node::Var(*k, i)),
+            Elem::System(s) => self.resolve_in_system(*s, rest),
+        }
+    }
+
+    /// The names side `side` shows to the other side and to the user, as (name, node):
+    /// an FMU's variables, or a system's own connectors.
+    fn exposed(&self, side: usize) -> Vec<(String, Node)> {
+        match self.tops[side] {
+            Top::Fmu(k) => self.members[k]
+                .fmu
+                .variables()
+                .iter()
+                .enumerate()
+                .map(|(i, v)| (v.name.clone(), Node::Var(k, i)))
+                .collect(),
+            Top::System(s) => self.systems[s]
+                .def
+                .connectors
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (c.name.clone(), Node::Conn(s, i)))
+                .collect(),
+        }
+    }
+
+    /// Whether `n`, a top-level name, is an output / an input seen from outside.
+    fn is_output(&self, n: Node) -> bool {
+        match n {
+            Node::Var(k, i) => self.members[k].fmu.variables()[i].is_output(),
+            Node::Conn(s, i) => self.systems[s].def.connectors[i].kind == ConnKind::Output,
+        }
+    }
+
+    fn is_input(&self, n: Node) -> bool {
+        match n {
+            Node::Var(k, i) => self.members[k].fmu.variables()[i].is_input(),
+            Node::Conn(s, i) => self.systems[s].def.connectors[i].kind == ConnKind::Input,
+        }
+    }
+
+    /// Whether a user may set `n` before initialization.
+    fn is_settable(&self, n: Node) -> bool {
+        match n {
+            Node::Var(k, i) => self.members[k].fmu.variables()[i].is_settable(),
+            Node::Conn(s, i) => matches!(
+                self.systems[s].def.connectors[i].kind,
+                ConnKind::Parameter | ConnKind::Input
+            ),
+        }
+    }
+
+    /// Resolves a user's name within one side: an FMU variable, a system connector, or
+    /// `component.variable`.
+    fn find(&self, side: usize, name: &str) -> Option<Node> {
+        match self.tops[side] {
+            Top::Fmu(k) => self.members[k]
+                .fmu
+                .variables()
+                .iter()
+                .position(|v| v.name == name)
+                .map(|i| Node::Var(k, i)),
+            Top::System(s) => self.resolve_in_system(s, name),
+        }
+    }
+
+    fn side_label(&self, side: usize) -> String {
+        match self.tops[side] {
+            Top::Fmu(k) => self.members[k].fmu.model_identifier().to_owned(),
+            Top::System(s) => format!("system {}", self.systems[s].def.name),
+        }
+    }
+
+    fn side_error(&self, side: usize, detail: String) -> Error {
+        match self.tops[side] {
+            Top::System(s) => self.ssp_err(s, detail),
+            Top::Fmu(k) => Error::ModelDescription {
+                path: self.members[k].fmu.path().to_path_buf(),
+                detail,
+            },
+        }
+    }
+
+    /// Collects the values of every parameter binding, innermost first (SSP 1.0 5.2.3:
+    /// a system's bindings take precedence over those of its elements; later bindings
+    /// over earlier ones), as (target, value, where).
+    fn bindings(&self) -> Result<Vec<(Node, Value)>> {
+        let mut out = Vec::new();
+        for sys in (0..self.systems.len()).rev() {
+            let inst = &self.systems[sys];
+            let Some(loaded) = self.loaded[inst.side] else { continue };
+            let mut scoped: Vec<(Option<usize>, &ssd::Binding)> = Vec::new();
+            for e in &inst.def.elements {
+                if let (ssd::Element::Component(c), Some(Elem::Component(k))) = (e, inst.elements.get(e.name())) {
+                    scoped.extend(c.bindings.iter().map(|b| (Some(*k), b)));
+                }
+            }
+            scoped.extend(inst.def.bindings.iter().map(|b| (None, b)));
+            for (component, b) in scoped {
+                let Some(set) = loaded.parameter_set(b) else {
+                    return Err(self.ssp_err(
+                        sys,
+                        format!("<ParameterBinding> (line {}): its parameter set was not loaded", b.line),
+                    ));
+                };
+                for p in &set.parameters {
+                    let full = format!("{}{}", b.prefix, p.name);
+                    let target = match component {
+                        Some(k) => self.members[k]
+                            .fmu
+                            .variables()
+                            .iter()
+                            .position(|v| v.name == full)
+                            .map(|i| Node::Var(k, i)),
+                        None => self.resolve_in_system(sys, &full),
+                    };
+                    let Some(target) = target else {
+                        // SSP 1.0 5.2.3 ignores a value without a match; say so, once.
+                        eprintln!(
+                            "cosim-run: warning: {}: parameter '{full}' of the binding at line {} matches no connector or variable; ignored",
+                            loaded.path.display(),
+                            b.line
+                        );
+                        continue;
+                    };
+                    let where_ = || format!("<ParameterBinding> (line {}): parameter '{full}'", b.line);
+                    if !self.is_settable(target) {
+                        return Err(
+                            self.ssp_err(sys, format!("{}: '{}' cannot be set", where_(), self.node_name(target)))
+                        );
+                    }
+                    let ty = self
+                        .node_type(target)
+                        .ok_or_else(|| self.ssp_err(sys, format!("{}: the connector's type is unknown", where_())))?;
+                    let conversion = match (&p.value, self.node_unit(target)) {
+                        (ParamValue::Real { unit: Some(u), .. }, Some(t)) if *u != t => {
+                            let near = match target {
+                                Node::Var(k, _) => Some(k),
+                                Node::Conn(..) => None,
+                            };
+                            let from = set
+                                .units
+                                .get(u)
+                                .cloned()
+                                .or_else(|| self.find_unit(sys, u, near))
+                                .ok_or_else(|| {
+                                    self.ssp_err(sys, format!("{}: unit '{u}' has no definition", where_()))
+                                })?;
+                            let to = self.find_unit(sys, &t, near).ok_or_else(|| {
+                                self.ssp_err(sys, format!("{}: unit '{t}' has no definition", where_()))
+                            })?;
+                            Some(
+                                units::conversion(&from, &to)
+                                    .map_err(|e| self.ssp_err(sys, format!("{}: {e}", where_())))?,
+                            )
+                        }
+                        _ => None,
+                    };
+                    let value = param_value(p, ty, conversion).ok_or_else(|| {
+                        self.ssp_err(
+                            sys,
+                            format!(
+                                "{}: a {:?} value does not fit the {} target",
+                                where_(),
+                                p.value,
+                                ty.as_str()
+                            ),
+                        )
+                    })?;
+                    out.push((target, value));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Refuses a loop of links through outputs that depend directly on inputs.
+    fn check_loops(&self, links: &[(usize, usize, usize, usize)]) -> Result<()> {
+        // Graph on FMU variables: link edges output -> input, and feedthrough edges
+        // input -> output inside an FMU (ModelStructure dependencies; none declared =
+        // every input).
+        let mut next: HashMap<(usize, usize), Vec<(usize, usize)>> = HashMap::new();
+        for &(k, i, l, j) in links {
+            next.entry((k, i)).or_default().push((l, j));
+        }
+        let linked_outputs: Vec<(usize, usize)> = links.iter().map(|&(k, i, _, _)| (k, i)).collect();
+        for &(_, _, l, j) in links {
+            let fmu = self.members[l].fmu;
+            let input_vr = fmu.variables()[j].vr;
+            for &(k, i) in linked_outputs.iter().filter(|(k, _)| *k == l) {
+                let name = &fmu.variables()[i].name;
+                let depends = match self.members[k].md.var(name).and_then(|v| v.dependencies.as_ref()) {
+                    None => true,
+                    Some(deps) => deps.contains(&input_vr),
+                };
+                if depends {
+                    next.entry((l, j)).or_default().push((k, i));
+                }
+            }
+        }
+        for v in next.values_mut() {
+            v.sort_unstable();
+            v.dedup();
+        }
+        // Iterative DFS with colours.
+        let mut colour: HashMap<(usize, usize), u8> = HashMap::new();
+        let mut keys: Vec<(usize, usize)> = next.keys().copied().collect();
+        keys.sort_unstable();
+        for start in keys {
+            if colour.get(&start).copied().unwrap_or(0) != 0 {
+                continue;
+            }
+            let mut stack: Vec<((usize, usize), usize)> = vec![(start, 0)];
+            colour.insert(start, 1);
+            while let Some(&mut (node, ref mut child)) = stack.last_mut() {
+                let succ = next.get(&node).map(Vec::as_slice).unwrap_or(&[]);
+                if *child < succ.len() {
+                    let m = succ[*child];
+                    *child += 1;
+                    match colour.get(&m).copied().unwrap_or(0) {
+                        0 => {
+                            colour.insert(m, 1);
+                            stack.push((m, 0));
+                        }
+                        1 => {
+                            let from = stack.iter().position(|(n, _)| *n == m).unwrap_or(0);
+                            let mut names: Vec<String> = stack[from..]
+                                .iter()
+                                .map(|((k, i), _)| self.node_name(Node::Var(*k, *i)))
+                                .collect();
+                            names.push(self.node_name(Node::Var(m.0, m.1)));
+                            let side = self.members[m.0].side;
+                            return Err(self.side_error(
+                                side,
+                                format!(
+                                    "an algebraic loop through direct feedthrough: {} (an output depends on an input it feeds; \
+                                     break it with an FMU whose outputs do not depend on its inputs)",
+                                    names.join(" -> ")
+                                ),
+                            ));
+                        }
+                        _ => {}
+                    }
+                } else {
+                    colour.insert(node, 2);
+                    stack.pop();
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The default communication step of a side: an FMU's, or the smallest of a system's
+/// FMUs (SSP 1.0 leaves the step to the master).
+fn default_step(side: &Side) -> Option<f64> {
+    match side {
+        Side::Fmu { fmu, .. } => fmu.default_step(),
+        Side::System(l) => l
+            .components
+            .iter()
+            .filter_map(|c| c.fmu.default_step())
+            .min_by(f64::total_cmp),
+    }
+}
+
+fn default_stop(side: &Side) -> Option<f64> {
+    match side {
+        Side::Fmu { fmu, .. } => fmu.default_stop_time(),
+        Side::System(l) => l
+            .ssd
+            .stop_time
+            .or_else(|| l.components.iter().find_map(|c| c.fmu.default_stop_time())),
+    }
+}
+
+impl NetPlan {
+    /// Resolves one system alone (`sides.len() == 1`) or a pair `[plant, controller]`.
+    pub fn new(sides: &[Side], cfg: &RunConfig) -> Result<NetPlan> {
+        let pair = sides.len() == 2;
+        let mut b = Builder::new();
+        for (side, s) in sides.iter().enumerate() {
+            match s {
+                Side::Fmu { fmu, md } => {
+                    let k = b.add_component(Member { fmu, md, side }, String::new());
+                    b.tops.push(Top::Fmu(k));
+                }
+                Side::System(l) => {
+                    b.loaded[side] = Some(l);
+                    if let Some(t) = l.ssd.start_time.filter(|t| *t != 0.0) {
+                        return Err(Error::Ssp {
+                            path: l.path.clone(),
+                            detail: format!("DefaultExperiment startTime={t}: the runner starts at 0"),
+                        });
+                    }
+                    let id = b.add_system(&l.ssd.system, String::new(), side, l)?;
+                    b.tops.push(Top::System(id));
+                }
+            }
+        }
+
+        let stop_time = cfg
+            .stop_time
+            .or_else(|| sides.iter().find_map(default_stop))
+            .ok_or_else(|| {
+                Error::Experiment("no --stop-time given and no default stop time in the system or its FMUs".into())
+            })?;
+        let step = cfg
+            .step
+            .or_else(|| sides.iter().find_map(default_step))
+            .ok_or_else(|| Error::Experiment("no --step given and no FMU declares a default step size".into()))?;
+        let steps = sim::step_count(stop_time, step)?;
+
+        // A pair: connect equal names, controller inputs first (the order of sim.rs).
+        let mut connections = Vec::new();
+        if pair {
+            for to in [1, 0] {
+                let from = 1 - to;
+                let outputs: HashMap<String, Node> =
+                    b.exposed(from).into_iter().filter(|(_, n)| b.is_output(*n)).collect();
+                let inputs: Vec<(String, Node)> = b.exposed(to).into_iter().filter(|(_, n)| b.is_input(*n)).collect();
+                for (name, input) in inputs {
+                    let Some(&output) = outputs.get(&name) else { continue };
+                    let (ko, ki) = (b.node_type(output), b.node_type(input));
+                    if let (Some(x), Some(y)) = (ko, ki) {
+                        if !compatible(x, y) {
+                            return Err(Error::TypeMismatch {
+                                name,
+                                from: format!("{} {}", ROLES[from], b.side_label(from)),
+                                from_ty: x.as_str().into(),
+                                to: format!("{} {}", ROLES[to], b.side_label(to)),
+                                to_ty: y.as_str().into(),
+                            });
+                        }
+                    }
+                    let ty = ko.or(ki).unwrap_or(VarType::Real);
+                    b.edges.push(Edge {
+                        from: output,
+                        to: input,
+                        steps: Vec::new(),
+                    });
+                    connections.push(Connection { name, from, to, ty });
+                }
+            }
+        }
+
+        // Every sink has at most one source.
+        let mut fed: HashMap<Node, usize> = HashMap::new();
+        for e in &b.edges {
+            *fed.entry(e.to).or_default() += 1;
+        }
+        let mut twice: Vec<Node> = fed.iter().filter(|(_, n)| **n > 1).map(|(k, _)| *k).collect();
+        twice.sort_by_key(|n| b.node_name(*n));
+        if let Some(&n) = twice.first() {
+            let sources: Vec<String> = b.incoming(n).iter().map(|e| b.node_name(e.from)).collect();
+            let side = match n {
+                Node::Var(k, _) => b.members[k].side,
+                Node::Conn(s, _) => b.systems[s].side,
+            };
+            return Err(b.side_error(
+                side,
+                format!("'{}' is fed twice: by {}", b.node_name(n), sources.join(" and ")),
+            ));
+        }
+
+        let mut reads: Vec<Port> = vec![Port::default(); b.members.len()];
+        let mut writes: Vec<Port> = vec![Port::default(); b.members.len()];
+        let mut read_slots: HashMap<(usize, usize), Slot> = HashMap::new();
+        let mut read = |reads: &mut Vec<Port>, k: usize, i: usize, what: &str| -> Result<Slot> {
+            if let Some(s) = read_slots.get(&(k, i)) {
+                return Ok(*s);
+            }
+            let v = &b.members[k].fmu.variables()[i];
+            let slot = reads[k].add(kind_of(v.ty, &format!("{what} {}", v.name))?, v.vr);
+            read_slots.insert((k, i), slot);
+            Ok(slot)
+        };
+
+        // Links: every FMU input fed, traced back to the FMU output that feeds it.
+        let mut links = Vec::new();
+        let mut pairs = Vec::new();
+        let mut link_text = Vec::new();
+        let mut sinks: Vec<Node> = b
+            .edges
+            .iter()
+            .map(|e| e.to)
+            .filter(|n| matches!(n, Node::Var(..)))
+            .collect();
+        sinks.sort_by_key(|n| match n {
+            Node::Var(k, i) => (*k, *i),
+            Node::Conn(..) => (usize::MAX, 0),
+        });
+        for sink in sinks {
+            let Node::Var(l, j) = sink else { continue };
+            let (origin, steps) = b.trace_back(sink);
+            let Node::Var(k, i) = origin else { continue };
+            let input = &b.members[l].fmu.variables()[j];
+            if input.causality != Causality::Input {
+                return Err(b.side_error(
+                    b.members[l].side,
+                    format!(
+                        "'{}' is a parameter fed by '{}', which changes during the run; connect it to a parameter",
+                        b.node_name(sink),
+                        b.node_name(origin)
+                    ),
+                ));
+            }
+            let src = read(&mut reads, k, i, "connected")?;
+            let dst = writes[l].add(kind_of(input.ty, &input.name)?, input.vr);
+            link_text.push(format!(
+                "{} -> {}{}",
+                b.node_name(origin),
+                b.node_name(sink),
+                if steps.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({steps:?})")
+                }
+            ));
+            links.push(Link {
+                from: k,
+                src,
+                to: l,
+                dst,
+                steps,
+            });
+            pairs.push((k, i, l, j));
+        }
+        b.check_loops(&pairs)?;
+
+        // Start values: the bindings, then the command line; the last assignment wins.
+        let mut assignments = b.bindings()?;
+        for (full, text) in &cfg.start_values {
+            let (target, name) = split_role(full, pair);
+            let sides_: Vec<usize> = (0..sides.len())
+                .filter(|&s| target.is_none() || target == Some(s))
+                .collect();
+            let found: Vec<Node> = sides_.iter().filter_map(|&s| b.find(s, name)).collect();
+            if found.is_empty() {
+                let fmus = match target {
+                    Some(t) => format!("{} {}", ROLES[t], b.side_label(t)),
+                    None => (0..sides.len())
+                        .map(|s| b.side_label(s))
+                        .collect::<Vec<_>>()
+                        .join(" or "),
+                };
+                return Err(Error::UnknownVariable {
+                    name: name.to_owned(),
+                    fmus,
+                });
+            }
+            let settable: Vec<Node> = found.iter().copied().filter(|n| b.is_settable(*n)).collect();
+            if settable.is_empty() {
+                let (causality, variability) = match found[0] {
+                    Node::Var(k, i) => {
+                        let v = &b.members[k].fmu.variables()[i];
+                        (v.causality.to_string(), v.variability.to_string())
+                    }
+                    Node::Conn(s, i) => (b.systems[s].def.connectors[i].kind.as_str().to_owned(), "-".to_owned()),
+                };
+                return Err(Error::NotSettable {
+                    name: name.to_owned(),
+                    fmu: b.node_name(found[0]),
+                    causality,
+                    variability,
+                });
+            }
+            for n in settable {
+                let ty = b.node_type(n).unwrap_or(VarType::Real);
+                let probe = crate::fmu::Variable {
+                    name: name.to_owned(),
+                    vr: 0,
+                    ty,
+                    type_name: ty.as_str().to_owned(),
+                    causality: Causality::Parameter,
+                    variability: crate::fmu::Variability::Fixed,
+                };
+                assignments.push((n, Value::parse(&probe, text)?));
+            }
+        }
+        let mut constants: HashMap<Node, Value> = HashMap::new();
+        let mut per_var: Vec<Vec<(usize, Value)>> = vec![Vec::new(); b.members.len()];
+        for (node, value) in assignments {
+            constants.insert(node, value.clone());
+            let mut reached = Vec::new();
+            b.trace_forward(node, Vec::new(), &mut reached, 0);
+            for (k, i, steps) in reached {
+                let v = apply_value(&steps, &value);
+                let list = &mut per_var[k];
+                match list.iter_mut().find(|(j, _)| *j == i) {
+                    Some(slot) => slot.1 = v,
+                    None => list.push((i, v)),
+                }
+            }
+        }
+        let start_values: Vec<Vec<(String, u32, Value)>> = per_var
+            .into_iter()
+            .enumerate()
+            .map(|(k, list)| {
+                list.into_iter()
+                    .map(|(i, v)| {
+                        let var = &b.members[k].fmu.variables()[i];
+                        (var.name.clone(), var.vr, v)
+                    })
+                    .collect()
+            })
+            .collect();
+
+        // Columns.
+        let mut columns: Vec<ColumnSpec> = Vec::new();
+        let mut column_of: HashMap<Node, usize> = HashMap::new();
+        let mut column = |n: Node,
+                          shown: String,
+                          side: usize,
+                          reads: &mut Vec<Port>,
+                          columns: &mut Vec<ColumnSpec>|
+         -> Result<usize> {
+            if let Some(&c) = column_of.get(&n) {
+                return Ok(c);
+            }
+            let ty = b.node_type(n).unwrap_or(VarType::Real);
+            let (origin, steps) = b.trace_back(n);
+            let source = match origin {
+                Node::Var(k, i) => Source::Read {
+                    comp: k,
+                    slot: read(reads, k, i, "recorded")?,
+                    steps,
+                },
+                Node::Conn(..) => match constants.get(&origin) {
+                    Some(v) => Source::Constant(match apply_value(&steps, v) {
+                        Value::Real(x) => x,
+                        Value::Integer(n) => f64::from(n),
+                        Value::Boolean(b) => f64::from(u8::from(b)),
+                        Value::String(_) => {
+                            return Err(Error::UnsupportedType {
+                                name: shown.clone(),
+                                ty: "String".into(),
+                                what: "recorded",
+                            })
+                        }
+                    }),
+                    None => {
+                        let mut reached = Vec::new();
+                        b.trace_forward(origin, Vec::new(), &mut reached, 0);
+                        let back = reached
+                            .into_iter()
+                            .find_map(|(k, i, s)| inverse(&s).map(|inv| (k, i, inv)));
+                        let Some((k, i, inv)) = back else {
+                            return Err(b.side_error(
+                                side,
+                                format!("'{shown}' cannot be recorded: nothing feeds it and no value was set"),
+                            ));
+                        };
+                        let mut steps_all = inv;
+                        steps_all.extend(steps);
+                        Source::Read {
+                            comp: k,
+                            slot: read(reads, k, i, "recorded")?,
+                            steps: steps_all,
+                        }
+                    }
+                },
+            };
+            if ty.kind().is_none() {
+                return Err(Error::UnsupportedType {
+                    name: shown,
+                    ty: ty.as_str().into(),
+                    what: "recorded",
+                });
+            }
+            columns.push(ColumnSpec {
+                variable: shown.clone(),
+                name: shown,
+                side,
+                ty,
+                source,
+            });
+            column_of.insert(n, columns.len() - 1);
+            Ok(columns.len() - 1)
+        };
+
+        // The outputs a side shows: its exposed outputs; a system alone without output
+        // connectors shows every FMU's outputs, by variable name where that is unique.
+        let default_outputs = |side: usize| -> Vec<(String, Node)> {
+            let outs: Vec<(String, Node)> = b.exposed(side).into_iter().filter(|(_, n)| b.is_output(*n)).collect();
+            if pair || !outs.is_empty() {
+                return outs;
+            }
+            let all: Vec<(String, Node, String)> = (0..b.members.len())
+                .flat_map(|k| {
+                    let b = &b;
+                    b.members[k]
+                        .fmu
+                        .variables()
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, v)| v.is_output())
+                        .map(move |(i, v)| (v.name.clone(), Node::Var(k, i), b.node_name(Node::Var(k, i))))
+                })
+                .collect();
+            all.iter()
+                .map(|(n, node, full)| {
+                    let unique = all.iter().filter(|(m, _, _)| m == n).count() == 1;
+                    (if unique { n.clone() } else { full.clone() }, *node)
+                })
+                .collect()
+        };
+        let shown: Vec<(usize, String, Node)> = (0..sides.len())
+            .flat_map(|s| default_outputs(s).into_iter().map(move |(n, node)| (s, n, node)))
+            .filter(|(_, _, n)| b.node_type(*n).and_then(VarType::kind).is_some())
+            .collect();
+
+        let mut selected = Vec::new();
+        match &cfg.outputs {
+            None => {
+                for (side, name, n) in &shown {
+                    selected.push(column(*n, name.clone(), *side, &mut reads, &mut columns)?);
+                }
+            }
+            Some(names) => {
+                for full in names {
+                    let (target, name) = split_role(full, pair);
+                    let found: Vec<(usize, Node)> = (0..sides.len())
+                        .filter(|&s| target.is_none() || target == Some(s))
+                        .filter_map(|s| b.find(s, name).map(|n| (s, n)))
+                        .collect();
+                    let chosen = match found.as_slice() {
+                        [] => {
+                            return Err(Error::UnknownVariable {
+                                name: name.to_owned(),
+                                fmus: (0..sides.len())
+                                    .map(|s| b.side_label(s))
+                                    .collect::<Vec<_>>()
+                                    .join(" or "),
+                            })
+                        }
+                        [one] => *one,
+                        many => match many
+                            .iter()
+                            .filter(|(_, n)| b.is_output(*n))
+                            .collect::<Vec<_>>()
+                            .as_slice()
+                        {
+                            [one] => **one,
+                            _ => return Err(Error::AmbiguousVariable { name: name.to_owned() }),
+                        },
+                    };
+                    if let Node::Var(k, i) = chosen.1 {
+                        let v = &b.members[k].fmu.variables()[i];
+                        if v.causality == Causality::Independent {
+                            return Err(Error::IndependentVariable {
+                                name: v.name.clone(),
+                                fmu: b.side_label(chosen.0),
+                            });
+                        }
+                    }
+                    let c = column(chosen.1, name.to_owned(), chosen.0, &mut reads, &mut columns)?;
+                    if !selected.contains(&c) {
+                        selected.push(c);
+                    }
+                }
+            }
+        }
+
+        let mut metric_columns = Vec::new();
+        if !cfg.no_metrics {
+            for name in metrics::signal_names_from(shown.iter().map(|(_, n, _)| n.as_str())) {
+                if let Some((s, _, n)) = shown.iter().find(|(_, m, _)| *m == name) {
+                    metric_columns.push((name.clone(), column(*n, name, *s, &mut reads, &mut columns)?));
+                }
+            }
+        }
+
+        // Headers: a name both sides of a pair record is written role:name.
+        let mut count: HashMap<String, usize> = HashMap::new();
+        for c in &columns {
+            *count.entry(c.name.clone()).or_default() += 1;
+        }
+        for c in &mut columns {
+            if count[&c.name] > 1 {
+                c.name = format!("{}:{}", ROLES[c.side], c.variable);
+            }
+        }
+
+        let members = (0..b.members.len())
+            .map(|k| {
+                let side = b.members[k].side;
+                let role = if pair {
+                    ROLES[side].to_owned()
+                } else {
+                    b.paths[k].clone()
+                };
+                (side, b.paths[k].clone(), role)
+            })
+            .collect();
+        let names = [
+            sides.first().map(|s| side_name(s)).unwrap_or_default(),
+            sides.get(1).map(|s| side_name(s)).unwrap_or_default(),
+        ];
+        Ok(NetPlan {
+            stop_time,
+            step,
+            steps,
+            connections,
+            members,
+            link_text,
+            names,
+            links,
+            reads,
+            writes,
+            start_values,
+            columns,
+            selected,
+            metric_columns,
+        })
+    }
+}
+
+fn side_name(s: &Side) -> String {
+    match s {
+        Side::Fmu { fmu, .. } => fmu.model_identifier().to_owned(),
+        Side::System(l) => l.name().to_owned(),
+    }
+}
+
+/// The FMUs of `sides` in the order of [`NetPlan::members`].
+pub fn member_fmus<'a>(sides: &[Side<'a>]) -> Vec<&'a Fmu> {
+    let mut out = Vec::new();
+    for s in sides {
+        match s {
+            Side::Fmu { fmu, .. } => out.push(*fmu),
+            Side::System(l) => out.extend(l.components.iter().map(|c| &c.fmu)),
+        }
+    }
+    out
+}
+
+/// Runs a resolved plan; `fmus` as [`member_fmus`] gives them.
+pub fn run(fmus: &[&Fmu], plan: &NetPlan, logging_on: bool) -> Result<RunResult> {
+    let samples = usize::try_from(plan.steps + 1)
+        .map_err(|_| Error::Experiment(format!("{} steps do not fit in memory", plan.steps)))?;
+    let started = Instant::now();
+    let mut slaves: Vec<Slave> = Vec::with_capacity(fmus.len());
+    for (fmu, (_, _, role)) in fmus.iter().zip(&plan.members) {
+        slaves.push(fmu.instantiate(role, logging_on)?);
+    }
+    for s in &mut slaves {
+        s.setup_experiment(0.0, Some(plan.stop_time))?;
+    }
+    for (s, values) in slaves.iter_mut().zip(&plan.start_values) {
+        for (_, vr, value) in values {
+            s.set_value(*vr, value)?;
+        }
+    }
+    for s in &mut slaves {
+        s.enter_initialization_mode()?;
+    }
+    for s in &mut slaves {
+        s.exit_initialization_mode()?;
+    }
+    let mut reads = plan.reads.clone();
+    let mut writes = plan.writes.clone();
+    let mut time = Vec::with_capacity(samples);
+    let mut data: Vec<Vec<f64>> = plan.columns.iter().map(|_| Vec::with_capacity(samples)).collect();
+    let record = |reads: &[Port], data: &mut Vec<Vec<f64>>| {
+        for (spec, values) in plan.columns.iter().zip(data.iter_mut()) {
+            values.push(match &spec.source {
+                Source::Read { comp, slot, steps } => apply(steps, reads[*comp].value(*slot)),
+                Source::Constant(x) => *x,
+            });
+        }
+    };
+    for (s, port) in slaves.iter_mut().zip(reads.iter_mut()) {
+        s.get(port, 0.0)?;
+    }
+    time.push(0.0);
+    record(&reads, &mut data);
+    for n in 0..plan.steps {
+        let t = n as f64 * plan.step;
+        for l in &plan.links {
+            if l.steps.is_empty() {
+                writes[l.to].copy_from(l.dst, &reads[l.from], l.src);
+            } else {
+                writes[l.to].set_value(l.dst, apply(&l.steps, reads[l.from].value(l.src)));
+            }
+        }
+        for (s, port) in slaves.iter_mut().zip(writes.iter()) {
+            s.set(port, t)?;
+        }
+        for s in &mut slaves {
+            s.do_step(t, plan.step)?;
+        }
+        let t1 = (n + 1) as f64 * plan.step;
+        for (s, port) in slaves.iter_mut().zip(reads.iter_mut()) {
+            s.get(port, t1)?;
+        }
+        time.push(t1);
+        record(&reads, &mut data);
+    }
+    for s in &mut slaves {
+        s.terminate()?;
+    }
+    drop(slaves);
+    let sim_seconds = started.elapsed().as_secs_f64();
+    let columns: Vec<Column> = plan
+        .columns
+        .iter()
+        .zip(data)
+        .map(|(spec, values)| Column {
+            name: spec.name.clone(),
+            variable: spec.variable.clone(),
+            side: spec.side,
+            ty: spec.ty,
+            values,
+        })
+        .collect();
+    let signals: Vec<(&str, &[f64])> = plan
+        .metric_columns
+        .iter()
+        .map(|(name, i)| (name.as_str(), columns[*i].values.as_slice()))
+        .collect();
+    let metrics = Metrics::compute(&time, &signals);
+    Ok(RunResult {
+        model_identifiers: plan.names.clone(),
+        stop_time: plan.stop_time,
+        step: plan.step,
+        steps: plan.steps,
+        connections: plan.connections.clone(),
+        time,
+        columns,
+        selected: plan.selected.clone(),
+        metrics,
+        sim_seconds,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chains_apply_in_order_and_invert() {
+        let steps = vec![
+            Step::Affine {
+                factor: 1e-3,
+                offset: 0.0,
+            },
+            Step::Affine {
+                factor: -1.0,
+                offset: 0.5,
+            },
+        ];
+        assert_eq!(apply(&steps, 2000.0), -1.5);
+        let inv = inverse(&steps).expect("invertible");
+        assert_eq!(apply(&inv, -1.5), 2000.0);
+        let map = vec![Step::IntMap(vec![(0, 2), (2, 1)])];
+        assert_eq!(apply(&map, 0.0), 2.0);
+        assert_eq!(apply(&map, 2.0), 1.0);
+        assert_eq!(apply(&map, 7.0), 7.0, "unmapped values pass unchanged");
+        assert!(inverse(&[Step::IntMap(vec![(0, 1), (2, 1)])]).is_none());
+        assert_eq!(apply(&[Step::BoolMap(vec![(true, false), (false, true)])], 1.0), 0.0);
+    }
+}
+
+/// A system connector as `cosim-run describe` reports it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConnectorInfo {
+    pub name: String,
+    pub kind: &'static str,
+    pub ty: &'static str,
+    pub unit: Option<String>,
+    pub start: Option<String>,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+}
+
+fn value_text(v: &Value) -> String {
+    match v {
+        Value::Real(x) => crate::output::real(*x),
+        Value::Integer(n) => n.to_string(),
+        Value::Boolean(b) => b.to_string(),
+        Value::String(s) => s.clone(),
+    }
+}
+
+/// Maps a number through a chain of affine steps only (ranges and Real starts).
+fn affine_only(steps: &[Step], x: f64) -> Option<f64> {
+    steps
+        .iter()
+        .all(|s| matches!(s, Step::Affine { .. }))
+        .then(|| apply(steps, x))
+}
+
+/// The top system's connectors of `system`, with the start value each has (bound by a
+/// parameter binding, else that of the FMU variable behind it, converted) and its range.
+pub fn describe_system(system: &LoadedSystem) -> Result<Vec<ConnectorInfo>> {
+    let mut b = Builder::new();
+    b.loaded[0] = Some(system);
+    let top = b.add_system(&system.ssd.system, String::new(), 0, system)?;
+    b.tops.push(Top::System(top));
+    let mut bound: HashMap<Node, Value> = HashMap::new();
+    for (node, value) in b.bindings()? {
+        bound.insert(node, value);
+    }
+    let mut out = Vec::new();
+    for (i, c) in system.ssd.system.connectors.iter().enumerate() {
+        let node = Node::Conn(top, i);
+        let ty = b.node_type(node);
+        // The FMU variable behind the connector, and the chain from it to the connector.
+        let behind = match c.kind {
+            ConnKind::Output | ConnKind::CalculatedParameter => match b.trace_back(node) {
+                (Node::Var(k, j), steps) => Some((k, j, steps)),
+                _ => None,
+            },
+            _ => {
+                let mut reached = Vec::new();
+                b.trace_forward(node, Vec::new(), &mut reached, 0);
+                reached
+                    .into_iter()
+                    .find_map(|(k, j, s)| inverse(&s).map(|inv| (k, j, inv)))
+            }
+        };
+        let info = behind.as_ref().and_then(|(k, j, _)| {
+            let name = &b.members[*k].fmu.variables()[*j].name;
+            b.members[*k].md.var(name)
+        });
+        let steps = behind.as_ref().map(|(_, _, s)| s.as_slice()).unwrap_or(&[]);
+        let start = match bound.get(&node) {
+            Some(v) => Some(value_text(v)),
+            None => info.and_then(|v| v.start.clone()).and_then(|text| match ty {
+                Some(VarType::Real) => text
+                    .trim()
+                    .parse::<f64>()
+                    .ok()
+                    .and_then(|x| affine_only(steps, x))
+                    .map(crate::output::real),
+                Some(VarType::Integer | VarType::Enumeration) => text
+                    .trim()
+                    .parse::<i32>()
+                    .ok()
+                    .map(|n| value_text(&apply_value(steps, &Value::Integer(n)))),
+                _ => Some(text),
+            }),
+        };
+        let (lo, hi) = (
+            info.and_then(|v| v.min).and_then(|x| affine_only(steps, x)),
+            info.and_then(|v| v.max).and_then(|x| affine_only(steps, x)),
+        );
+        // A negative factor swaps the ends of the range.
+        let (min, max) = match (lo, hi) {
+            (Some(a), Some(z)) if a > z => (Some(z), Some(a)),
+            (Some(a), None) if steps_flip(steps) => (None, Some(a)),
+            (None, Some(z)) if steps_flip(steps) => (Some(z), None),
+            other => other,
+        };
+        out.push(ConnectorInfo {
+            name: c.name.clone(),
+            kind: c.kind.as_str(),
+            ty: ty.map_or("unspecified", VarType::as_str),
+            unit: c
+                .ty
+                .unit()
+                .map(str::to_owned)
+                .or_else(|| info.and_then(|v| v.unit.clone())),
+            start,
+            min,
+            max,
+        });
+    }
+    Ok(out)
+}
+
+fn steps_flip(steps: &[Step]) -> bool {
+    steps
+        .iter()
+        .filter(|s| matches!(s, Step::Affine { factor, .. } if *factor < 0.0))
+        .count()
+        % 2
+        == 1
+}

@@ -1,0 +1,638 @@
+//! The SSP 1.0 system structure (`SystemStructure.ssd`) and parameter values (`.ssv`),
+//! as typed data. Everything the runner does not implement is refused here, by element
+//! and line, rather than ignored.
+
+use std::collections::HashMap;
+
+use super::tree::Node;
+use crate::mdinfo;
+use crate::units::Unit;
+
+/// What a connector carries.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ConnType {
+    Real {
+        unit: Option<String>,
+    },
+    Integer,
+    Boolean,
+    String,
+    Enumeration,
+    /// No type element: the type of the component variable it names.
+    Unspecified,
+}
+
+impl ConnType {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ConnType::Real { .. } => "Real",
+            ConnType::Integer => "Integer",
+            ConnType::Boolean => "Boolean",
+            ConnType::String => "String",
+            ConnType::Enumeration => "Enumeration",
+            ConnType::Unspecified => "unspecified",
+        }
+    }
+
+    pub fn unit(&self) -> Option<&str> {
+        match self {
+            ConnType::Real { unit } => unit.as_deref(),
+            _ => None,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConnKind {
+    Input,
+    Output,
+    Parameter,
+    CalculatedParameter,
+    Inout,
+}
+
+impl ConnKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ConnKind::Input => "input",
+            ConnKind::Output => "output",
+            ConnKind::Parameter => "parameter",
+            ConnKind::CalculatedParameter => "calculatedParameter",
+            ConnKind::Inout => "inout",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Connector {
+    pub name: String,
+    pub kind: ConnKind,
+    pub ty: ConnType,
+    pub line: usize,
+}
+
+/// The transformation of a connection.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Transform {
+    /// `target = factor * source + offset`, in the target's unit.
+    Linear {
+        factor: f64,
+        offset: f64,
+    },
+    Boolean(Vec<(bool, bool)>),
+    Integer(Vec<(i64, i64)>),
+    /// Enumeration item names.
+    Enumeration(Vec<(String, String)>),
+}
+
+impl Transform {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Transform::Linear { .. } => "LinearTransformation",
+            Transform::Boolean(_) => "BooleanMappingTransformation",
+            Transform::Integer(_) => "IntegerMappingTransformation",
+            Transform::Enumeration(_) => "EnumerationMappingTransformation",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Connection {
+    pub start_element: Option<String>,
+    pub start_connector: String,
+    pub end_element: Option<String>,
+    pub end_connector: String,
+    pub suppress_unit_conversion: bool,
+    pub transform: Option<Transform>,
+    pub line: usize,
+}
+
+impl Connection {
+    /// `element.connector` (or `connector` for the system's own), for messages.
+    pub fn describe(&self) -> String {
+        let end = |e: &Option<String>, c: &str| match e {
+            Some(e) => format!("{e}.{c}"),
+            None => c.to_owned(),
+        };
+        format!(
+            "{} -> {}",
+            end(&self.start_element, &self.start_connector),
+            end(&self.end_element, &self.end_connector)
+        )
+    }
+}
+
+/// One value of a parameter set.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParamValue {
+    Real { value: f64, unit: Option<String> },
+    Integer(i64),
+    Boolean(bool),
+    String(String),
+    Enumeration(String),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Parameter {
+    pub name: String,
+    pub value: ParamValue,
+}
+
+/// A parameter set, with the units it defines.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ParameterSet {
+    pub parameters: Vec<Parameter>,
+    pub units: HashMap<String, Unit>,
+}
+
+/// An `ssd:ParameterBinding`: inline values, or a `.ssv` file named by `source`
+/// (relative to the SSD), which the loader reads.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Binding {
+    pub prefix: String,
+    pub source: Option<String>,
+    pub inline: Option<ParameterSet>,
+    pub line: usize,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Component {
+    pub name: String,
+    pub source: String,
+    pub connectors: Vec<Connector>,
+    pub bindings: Vec<Binding>,
+    pub line: usize,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Element {
+    Component(Component),
+    System(System),
+}
+
+impl Element {
+    pub fn name(&self) -> &str {
+        match self {
+            Element::Component(c) => &c.name,
+            Element::System(s) => &s.name,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct System {
+    pub name: String,
+    pub connectors: Vec<Connector>,
+    pub elements: Vec<Element>,
+    pub connections: Vec<Connection>,
+    pub bindings: Vec<Binding>,
+    pub line: usize,
+}
+
+impl System {
+    pub fn element(&self, name: &str) -> Option<&Element> {
+        self.elements.iter().find(|e| e.name() == name)
+    }
+
+    pub fn connector(&self, name: &str) -> Option<&Connector> {
+        self.connectors.iter().find(|c| c.name == name)
+    }
+}
+
+/// A whole `SystemStructure.ssd`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ssd {
+    pub name: String,
+    pub generation_tool: String,
+    pub system: System,
+    pub start_time: Option<f64>,
+    pub stop_time: Option<f64>,
+    pub units: HashMap<String, Unit>,
+}
+
+fn at(n: &Node) -> String {
+    format!("<{}> (line {})", n.tag, n.line)
+}
+
+fn required<'a>(n: &'a Node, key: &str) -> Result<&'a str, String> {
+    n.attr(key).ok_or_else(|| format!("{} has no {key} attribute", at(n)))
+}
+
+fn float(n: &Node, key: &str) -> Result<Option<f64>, String> {
+    n.attr(key)
+        .map(|v| match v.trim().parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(x),
+            _ => Err(format!("{}: {key}=\"{v}\" is not a finite number", at(n))),
+        })
+        .transpose()
+}
+
+fn boolean(n: &Node, text: &str, what: &str) -> Result<bool, String> {
+    match text.trim() {
+        "true" | "1" => Ok(true),
+        "false" | "0" => Ok(false),
+        _ => Err(format!("{}: {what}=\"{text}\" is not a boolean", at(n))),
+    }
+}
+
+fn integer(n: &Node, text: &str, what: &str) -> Result<i64, String> {
+    text.trim()
+        .parse::<i64>()
+        .map_err(|_| format!("{}: {what}=\"{text}\" is not an integer", at(n)))
+}
+
+fn units(n: Option<&Node>) -> Result<HashMap<String, Unit>, String> {
+    let mut out = HashMap::new();
+    for u in n.into_iter().flat_map(|n| n.children("Unit")) {
+        let name = required(u, "name")?;
+        let base = u
+            .child("BaseUnit")
+            .ok_or_else(|| format!("{}: unit '{name}' has no BaseUnit", at(u)))?;
+        let unit = mdinfo::base_unit(name, &base.attrs).map_err(|e| format!("{}: {e}", at(base)))?;
+        out.insert(name.to_owned(), unit);
+    }
+    Ok(out)
+}
+
+fn connector(n: &Node) -> Result<Connector, String> {
+    let name = required(n, "name")?.to_owned();
+    let kind = match required(n, "kind")? {
+        "input" => ConnKind::Input,
+        "output" => ConnKind::Output,
+        "parameter" => ConnKind::Parameter,
+        "calculatedParameter" => ConnKind::CalculatedParameter,
+        "inout" => ConnKind::Inout,
+        other => return Err(format!("{}: connector '{name}' has an unknown kind \"{other}\"", at(n))),
+    };
+    let typed = n.children.iter().find(|c| {
+        matches!(
+            c.tag.as_str(),
+            "Real" | "Integer" | "Boolean" | "String" | "Enumeration" | "Binary"
+        )
+    });
+    let ty = match typed.map(|t| (t, t.tag.as_str())) {
+        None => ConnType::Unspecified,
+        Some((t, "Real")) => ConnType::Real {
+            unit: t.attr("unit").map(str::to_owned),
+        },
+        Some((_, "Integer")) => ConnType::Integer,
+        Some((_, "Boolean")) => ConnType::Boolean,
+        Some((_, "String")) => ConnType::String,
+        Some((_, "Enumeration")) => ConnType::Enumeration,
+        Some((t, other)) => {
+            return Err(format!(
+                "{}: connector '{name}' is of type {other}, which the runner does not exchange",
+                at(t)
+            ))
+        }
+    };
+    Ok(Connector {
+        name,
+        kind,
+        ty,
+        line: n.line,
+    })
+}
+
+fn connectors(n: &Node) -> Result<Vec<Connector>, String> {
+    let list: Vec<Connector> = n
+        .child("Connectors")
+        .into_iter()
+        .flat_map(|c| c.children("Connector"))
+        .map(connector)
+        .collect::<Result<_, _>>()?;
+    for (i, c) in list.iter().enumerate() {
+        if list[..i].iter().any(|d| d.name == c.name) {
+            return Err(format!(
+                "<Connector> (line {}): '{}' is declared twice in '{}'",
+                c.line,
+                c.name,
+                n.attr("name").unwrap_or("?")
+            ));
+        }
+    }
+    Ok(list)
+}
+
+fn map_entries<T>(n: &Node, parse: impl Fn(&Node, &str, &str) -> Result<T, String>) -> Result<Vec<(T, T)>, String>
+where
+    T: PartialEq,
+{
+    let mut entries: Vec<(T, T)> = Vec::new();
+    for e in n.children("MapEntry") {
+        let s = parse(e, required(e, "source")?, "source")?;
+        let t = parse(e, required(e, "target")?, "target")?;
+        if entries.iter().any(|(k, _)| *k == s) {
+            return Err(format!("{}: the mapping's sources must be unambiguous", at(e)));
+        }
+        entries.push((s, t));
+    }
+    Ok(entries)
+}
+
+fn transform(n: &Node) -> Result<Option<Transform>, String> {
+    let mut found = None;
+    for c in &n.children {
+        let t = match c.tag.as_str() {
+            "LinearTransformation" => Transform::Linear {
+                factor: float(c, "factor")?.unwrap_or(1.0),
+                offset: float(c, "offset")?.unwrap_or(0.0),
+            },
+            "BooleanMappingTransformation" => Transform::Boolean(map_entries(c, boolean)?),
+            "IntegerMappingTransformation" => Transform::Integer(map_entries(c, integer)?),
+            "EnumerationMappingTransformation" => {
+                Transform::Enumeration(map_entries(c, |_, t, _| Ok(t.trim().to_owned()))?)
+            }
+            "ConnectionGeometry" | "Annotations" => continue,
+            other => {
+                return Err(format!(
+                    "<{other}> (line {}): not an SSP 1.0 connection transformation",
+                    c.line
+                ))
+            }
+        };
+        if found.is_some() {
+            return Err(format!("{}: a connection has at most one transformation", at(c)));
+        }
+        found = Some(t);
+    }
+    Ok(found)
+}
+
+fn connection(n: &Node) -> Result<Connection, String> {
+    Ok(Connection {
+        start_element: n.attr("startElement").map(str::to_owned),
+        start_connector: required(n, "startConnector")?.to_owned(),
+        end_element: n.attr("endElement").map(str::to_owned),
+        end_connector: required(n, "endConnector")?.to_owned(),
+        suppress_unit_conversion: n
+            .attr("suppressUnitConversion")
+            .map(|v| boolean(n, v, "suppressUnitConversion"))
+            .transpose()?
+            .unwrap_or(false),
+        transform: transform(n)?,
+        line: n.line,
+    })
+}
+
+/// Reads an `ssv:ParameterSet` element.
+pub fn parameter_set(n: &Node) -> Result<ParameterSet, String> {
+    if n.tag != "ParameterSet" {
+        return Err(format!("{}: expected <ParameterSet>", at(n)));
+    }
+    let mut parameters = Vec::new();
+    for p in n.child("Parameters").into_iter().flat_map(|c| c.children("Parameter")) {
+        let name = required(p, "name")?.to_owned();
+        let v = p
+            .children
+            .iter()
+            .find(|c| c.tag != "Annotations")
+            .ok_or_else(|| format!("{}: parameter '{name}' has no value", at(p)))?;
+        let value = match v.tag.as_str() {
+            "Real" => ParamValue::Real {
+                value: float(v, "value")?.ok_or_else(|| format!("{}: no value", at(v)))?,
+                unit: v.attr("unit").map(str::to_owned),
+            },
+            "Integer" => ParamValue::Integer(integer(v, required(v, "value")?, "value")?),
+            "Boolean" => ParamValue::Boolean(boolean(v, required(v, "value")?, "value")?),
+            "String" => ParamValue::String(required(v, "value")?.to_owned()),
+            "Enumeration" => ParamValue::Enumeration(required(v, "value")?.to_owned()),
+            other => {
+                return Err(format!(
+                    "{}: parameter '{name}' of type {other} is not supported",
+                    at(v)
+                ))
+            }
+        };
+        parameters.push(Parameter { name, value });
+    }
+    Ok(ParameterSet {
+        parameters,
+        units: units(n.child("Units"))?,
+    })
+}
+
+fn bindings(n: &Node) -> Result<Vec<Binding>, String> {
+    let mut out = Vec::new();
+    for b in n
+        .child("ParameterBindings")
+        .into_iter()
+        .flat_map(|c| c.children("ParameterBinding"))
+    {
+        if let Some(m) = b.child("ParameterMapping") {
+            return Err(format!(
+                "{}: ssd:ParameterMapping is not supported (bind the parameters by their connector names)",
+                at(m)
+            ));
+        }
+        if let Some(ty) = b.attr("type") {
+            if ty != "application/x-ssp-parameter-set" {
+                return Err(format!("{}: parameter binding type '{ty}' is not supported", at(b)));
+            }
+        }
+        if b.attr("sourceBase").is_some_and(|s| s != "SSD") {
+            return Err(format!("{}: sourceBase=\"component\" is not supported", at(b)));
+        }
+        let inline = match b.child("ParameterValues") {
+            Some(values) => {
+                let set = values
+                    .child("ParameterSet")
+                    .ok_or_else(|| format!("{}: holds no ssv:ParameterSet", at(values)))?;
+                Some(parameter_set(set)?)
+            }
+            None => None,
+        };
+        let source = b.attr("source").map(str::to_owned);
+        if source.is_none() && inline.is_none() {
+            return Err(format!("{}: neither a source nor inline ParameterValues", at(b)));
+        }
+        out.push(Binding {
+            prefix: b.attr("prefix").unwrap_or_default().to_owned(),
+            source: if inline.is_some() { None } else { source },
+            inline,
+            line: b.line,
+        });
+    }
+    Ok(out)
+}
+
+fn element(n: &Node) -> Result<Option<Element>, String> {
+    match n.tag.as_str() {
+        "Component" => {
+            if let Some(ty) = n.attr("type") {
+                if ty != "application/x-fmu-sharedlibrary" {
+                    return Err(format!("{}: component type '{ty}' is not supported (FMUs only)", at(n)));
+                }
+            }
+            if n.attr("implementation").is_some_and(|i| i == "ModelExchange") {
+                return Err(format!(
+                    "{}: implementation=\"ModelExchange\" is not supported (Co-Simulation only)",
+                    at(n)
+                ));
+            }
+            Ok(Some(Element::Component(Component {
+                name: required(n, "name")?.to_owned(),
+                source: required(n, "source")?.to_owned(),
+                connectors: connectors(n)?,
+                bindings: bindings(n)?,
+                line: n.line,
+            })))
+        }
+        "System" => Ok(Some(Element::System(system(n)?))),
+        "SignalDictionaryReference" => Err(format!("{}: signal dictionaries are not supported", at(n))),
+        _ => Ok(None),
+    }
+}
+
+fn system(n: &Node) -> Result<System, String> {
+    let name = required(n, "name")?.to_owned();
+    let mut elements: Vec<Element> = Vec::new();
+    for e in n.child("Elements").into_iter().flat_map(|c| c.children.iter()) {
+        if let Some(el) = element(e)? {
+            if elements.iter().any(|x| x.name() == el.name()) {
+                return Err(format!(
+                    "{}: element name '{}' is used twice in system '{name}'",
+                    at(e),
+                    el.name()
+                ));
+            }
+            if el.name().contains('.') {
+                return Err(format!(
+                    "{}: element name '{}' contains a dot, which hierarchical names cannot tell apart",
+                    at(e),
+                    el.name()
+                ));
+            }
+            elements.push(el);
+        }
+    }
+    if n.child("SignalDictionaries").is_some() {
+        return Err(format!("{}: signal dictionaries are not supported", at(n)));
+    }
+    Ok(System {
+        connectors: connectors(n)?,
+        elements,
+        connections: n
+            .child("Connections")
+            .into_iter()
+            .flat_map(|c| c.children("Connection"))
+            .map(connection)
+            .collect::<Result<_, _>>()?,
+        bindings: bindings(n)?,
+        line: n.line,
+        name,
+    })
+}
+
+/// Reads a `SystemStructureDescription` element.
+pub fn parse(root: &Node) -> Result<Ssd, String> {
+    if root.tag != "SystemStructureDescription" {
+        return Err(format!(
+            "the root element is <{}>, not <SystemStructureDescription>",
+            root.tag
+        ));
+    }
+    let version = root.attr("version").unwrap_or_default();
+    if !version.starts_with("1.") && !version.starts_with("Draft") {
+        return Err(format!("SSP version '{version}' is not supported (SSP 1.0)"));
+    }
+    let sys = root
+        .child("System")
+        .ok_or_else(|| "<SystemStructureDescription> holds no <System>".to_owned())?;
+    let (start_time, stop_time) = match root.child("DefaultExperiment") {
+        Some(d) => (float(d, "startTime")?, float(d, "stopTime")?),
+        None => (None, None),
+    };
+    Ok(Ssd {
+        name: root.attr("name").unwrap_or_default().to_owned(),
+        generation_tool: root.attr("generationTool").unwrap_or_default().to_owned(),
+        system: system(sys)?,
+        start_time,
+        stop_time,
+        units: units(root.child("Units"))?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::tree;
+    use super::*;
+
+    const SSD: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="s">
+  <ssd:System name="top">
+    <ssd:Connectors>
+      <ssd:Connector name="z" kind="output"><ssc:Real unit="m"/></ssd:Connector>
+      <ssd:Connector name="mode" kind="parameter"><ssc:Integer/></ssd:Connector>
+    </ssd:Connectors>
+    <ssd:ParameterBindings>
+      <ssd:ParameterBinding>
+        <ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="p">
+            <ssv:Parameters>
+              <ssv:Parameter name="mode"><ssv:Integer value="2"/></ssv:Parameter>
+              <ssv:Parameter name="truck.Mass"><ssv:Real value="1.5" unit="t"/></ssv:Parameter>
+            </ssv:Parameters>
+          </ssv:ParameterSet>
+        </ssd:ParameterValues>
+      </ssd:ParameterBinding>
+    </ssd:ParameterBindings>
+    <ssd:Elements>
+      <ssd:Component name="truck" source="resources/t.fmu">
+        <ssd:Connectors><ssd:Connector name="Heave" kind="output"><ssc:Real unit="mm"/></ssd:Connector></ssd:Connectors>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="truck" startConnector="Heave" endConnector="z">
+        <ssc:LinearTransformation factor="-1"/>
+      </ssd:Connection>
+      <ssd:Connection startConnector="mode" endElement="truck" endConnector="Mode">
+        <ssc:IntegerMappingTransformation><ssc:MapEntry source="2" target="1"/></ssc:IntegerMappingTransformation>
+      </ssd:Connection>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:Units><ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit></ssd:Units>
+  <ssd:DefaultExperiment startTime="0" stopTime="5"/>
+</ssd:SystemStructureDescription>"#;
+
+    #[test]
+    fn reads_a_system() {
+        let ssd = parse(&tree::parse(SSD).expect("xml")).expect("ssd");
+        assert_eq!(ssd.stop_time, Some(5.0));
+        assert_eq!(ssd.units["mm"].factor, 0.001);
+        let s = &ssd.system;
+        assert_eq!(s.connectors[0].ty.unit(), Some("m"));
+        assert_eq!(
+            s.connections[0].transform,
+            Some(Transform::Linear {
+                factor: -1.0,
+                offset: 0.0
+            })
+        );
+        assert_eq!(s.connections[1].transform, Some(Transform::Integer(vec![(2, 1)])));
+        assert_eq!(s.connections[1].start_element, None);
+        let set = s.bindings[0].inline.as_ref().expect("inline");
+        assert_eq!(
+            set.parameters[1].value,
+            ParamValue::Real {
+                value: 1.5,
+                unit: Some("t".into())
+            }
+        );
+        assert!(matches!(s.element("truck"), Some(Element::Component(c)) if c.source == "resources/t.fmu"));
+    }
+
+    #[test]
+    fn refuses_what_it_does_not_do() {
+        let mapping = SSD.replace("<ssd:ParameterValues>", "<ssd:ParameterMapping/><ssd:ParameterValues>");
+        let e = parse(&tree::parse(&mapping).expect("xml")).expect_err("refused");
+        assert!(e.contains("ParameterMapping"), "{e}");
+        let twice = SSD.replace("factor=\"-1\"/>", "factor=\"-1\"/><ssc:LinearTransformation/>");
+        assert!(parse(&tree::parse(&twice).expect("xml")).is_err());
+        let bad = SSD.replace("factor=\"-1\"", "factor=\"x\"");
+        let e = parse(&tree::parse(&bad).expect("xml")).expect_err("refused");
+        assert!(e.contains("factor=\"x\"") && e.contains("line"), "{e}");
+    }
+}
