@@ -779,7 +779,20 @@ impl<'a> Builder<'a> {
                 .iter()
                 .position(|v| v.name == name)
                 .map(|i| Node::Var(k, i)),
-            Top::System(s) => self.resolve_in_system(s, name),
+            // A system's connector or `component.variable`; else a variable name only
+            // one of its FMUs has (as the CSV of a system without outputs names them).
+            Top::System(s) => self.resolve_in_system(s, name).or_else(|| {
+                let mut hits = (0..self.members.len())
+                    .filter(|&k| self.members[k].side == side)
+                    .filter_map(|k| {
+                        let vars = self.members[k].fmu.variables();
+                        vars.iter().position(|v| v.name == name).map(|i| Node::Var(k, i))
+                    });
+                match (hits.next(), hits.next()) {
+                    (Some(n), None) => Some(n),
+                    _ => None,
+                }
+            }),
         }
     }
 
@@ -1676,11 +1689,13 @@ pub fn describe_system(system: &LoadedSystem) -> Result<Vec<ConnectorInfo>> {
             name: c.name.clone(),
             kind: c.kind.as_str(),
             ty: ty.map_or("unspecified", VarType::as_str),
+            // Without a unit of its own, the connector has its variable's unit only when
+            // nothing converts between them.
             unit: c
                 .ty
                 .unit()
                 .map(str::to_owned)
-                .or_else(|| info.and_then(|v| v.unit.clone())),
+                .or_else(|| info.filter(|_| steps.is_empty()).and_then(|v| v.unit.clone())),
             start,
             min,
             max,
