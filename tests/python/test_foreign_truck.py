@@ -693,14 +693,29 @@ def test_libcosim_runs_the_flat_closed_loop_like_the_direct_run(libcosim_run, di
 
 @needs_controller
 def test_libcosim_and_cosim_run_agree_on_the_same_ssp(built, runs_ssp, libcosim_run, tmp_path):
+    """The same SSP in both masters. Their loops transfer alike (outputs after a step feed
+    the inputs of the next, Jacobi); they differ in time arithmetic only. libcosim counts
+    integer nanoseconds and hands the FMU t_n = ns / 1e9 and the step t_{n+1} - t_n, both
+    rounded to doubles: 0.009 - 0.008 = 0.0009999999999999992, and 4992 of the 5000 steps
+    here are not exactly 0.001 (relative 5.5e-13 at most). cosim-run hands t_n = n h and h.
+    So the runs are bit for bit equal up to the first step whose libcosim size is not h,
+    and a few ulps apart after it."""
     ours = run(runs_ssp, [str(built["flat"]), "--stop-time", str(STOP), "--step", str(H),
                           "--start-values", "controller.mode=2", "--outputs", ",".join(FLAT_RECORD)],
                tmp_path / "flat.csv")
     assert len(ours["time"]) == len(libcosim_run["time"]) + 1  # cosim-run also writes t = 0
+    n = np.arange(len(libcosim_run["time"]))
+    libcosim_steps = (n + 1) / 1000 - n / 1000  # in seconds, as libcosim's FMI 2.0 wrapper computes them
+    first = int(np.argmax(libcosim_steps != H))
+    assert first == 8
+    columns = [np.array_equal(libcosim_run[name][:first], ours[name][1:first + 1]) for name in FLAT_RECORD]
+    assert all(columns), "libcosim and cosim-run differ before libcosim's step size does"
+    assert any(libcosim_run[name][first] != ours[name][first + 1] for name in FLAT_RECORD if "truck" in name)
     worst = 0.0
     for name in FLAT_RECORD:
         worst = max(worst, assert_close(libcosim_run[name], ours[name][1:], f"libcosim vs cosim-run: {name}"))
-    print(f"\nClosedLoopFlat.ssp, libcosim against cosim-run: largest relative difference {worst:.2e}")
+    print(f"\nClosedLoopFlat.ssp, libcosim against cosim-run: bit-identical to t = {first * H:g} s, then "
+          f"largest relative difference {worst:.2e}")
 
 
 def test_flat_ssp_is_valid_and_folds_the_units(built):

@@ -5,8 +5,9 @@
 
 Run as its own process by the tests: libcosim and the PythonFMU components then live and
 die outside pytest. Values are written with repr() (round-trip exact). The rows are the
-communication points t_1 .. t_N after each step (the last-value observer); libcosim's
-time is an integer count of nanoseconds.
+communication points t_1 .. t_N after each step (the last-value observer). libcosim's
+time is an integer count of nanoseconds; the FMUs see t_n = ns / 1e9 and the step size
+t_{n+1} - t_n in doubles (what ``time`` here repeats for t_n).
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ def main(argv: list[str]) -> int:
                 raise SystemExit(f"run_libcosim: the step failed at {execution.status().current_time} ns")
             time_ns = execution.status().current_time
             row = [observer.last_real_values(index, [reference])[0] for index, reference, _ in recorded]
-            w.writerow([repr(time_ns * 1e-9), *map(repr, row)])
+            w.writerow([repr(time_ns / 1e9), *map(repr, row)])
     return 0
 
 
