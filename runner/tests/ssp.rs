@@ -570,3 +570,50 @@ fn a_system_is_a_plant_for_cosim_run() {
         "the controller's outputs too: {header:?}"
     );
 }
+
+#[test]
+fn our_suspension_system_ssp_gives_the_csv_of_the_pair_by_names() {
+    // dist/SuspensionSystem.ssp over its DefaultExperiment (the paper's 20 s) against the
+    // two FMUs coupled by names with the SSP's own parameter values as start values.
+    let ssp_path = common::dist("SuspensionSystem.ssp");
+    let system = ssp::load(&ssp_path, &Limits::default()).expect("loads");
+    let mut start_values = Vec::new();
+    for b in &system.ssd.system.bindings {
+        for p in &system.parameter_set(b).expect("bound").parameters {
+            let (component, name) = p.name.split_once('.').expect("component.variable");
+            let value = match &p.value {
+                cosim_runner::ssp::ssd::ParamValue::Real { value, .. } => cosim_runner::output::real(*value),
+                cosim_runner::ssp::ssd::ParamValue::Integer(n) => n.to_string(),
+                other => panic!("unexpected parameter {other:?}"),
+            };
+            start_values.push(format!("{component}:{}{name}={value}", b.prefix));
+        }
+    }
+    assert!(start_values.len() >= 5, "{start_values:?}");
+    let dir = common::target_dir("ssp-tests");
+    let run = |args: Vec<String>, csv: &Path| {
+        let out = Command::new(env!("CARGO_BIN_EXE_cosim-run"))
+            .args(&args)
+            .arg("--csv")
+            .arg(csv)
+            .output()
+            .expect("starts");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        std::fs::read(csv).expect("csv")
+    };
+    let from_ssp = run(vec![ssp_path.to_string_lossy().into_owned()], &dir.join("suspension-system.csv"));
+    let mut args = vec![
+        common::dist(common::PLANT).to_string_lossy().into_owned(),
+        common::dist(common::CONTROLLER).to_string_lossy().into_owned(),
+        "--stop-time".to_owned(),
+        "20".to_owned(),
+    ];
+    for sv in start_values {
+        args.push("--start-values".into());
+        args.push(sv);
+    }
+    let by_names = run(args, &dir.join("suspension-pair.csv"));
+    assert_eq!(from_ssp.len(), by_names.len());
+    assert!(from_ssp == by_names, "the CSVs differ");
+    assert!(from_ssp.iter().filter(|&&b| b == b'\n').count() == 20_002, "header + 20,001 samples");
+}
