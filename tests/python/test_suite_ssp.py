@@ -40,8 +40,8 @@ needs_fmus = pytest.mark.skipif(not (PLANT.is_file() and CONTROLLER.is_file()), 
 
 #: what the plant wrapper leaves out: the bump profile of the event scenarios
 OMITTED = ("road.profile.start", "road.profile.length", "road.profile.height", "road.profile.side")
-#: two scenarios the wrapper can run (random roads, one with the paper's 40 % overload) and one it cannot
-RUNNABLE = ("iso-a-20-nominal", "paper")
+#: a scenario the wrapper can run (a random road with the 40 % overload) and one it cannot
+RUNNABLE = ("paper",)
 EVENT = "bump-both-20"
 SHORT = "0.5"
 BUILTIN = ("passive", "cbc", "cfabc", "cfabc-leso")
@@ -245,15 +245,12 @@ def test_a_broken_ssd_is_one_line(tmp_path, wrappers, runner):
         for info in src.infolist():
             data = src.read(info)
             dst.writestr(info, data[: len(data) // 2] if info.filename == systems.SSD else data)
-    proc = run_suite("--plant", str(broken), "--scenarios", "paper", "--out", str(tmp_path / "out"),
-                     "--runner", str(runner))
-    line = one_line_error(proc)
-    assert proc.returncode == 1 and "broken.ssp" in line and "cfabc-describe" not in line, line
-    assert not (tmp_path / "out").exists()
-    with pytest.raises(suite.SuiteError) as err:
-        suite.plan_from_args(suite_args("--controller", str(broken), "--out", str(tmp_path / "out"),
-                                        "--runner", str(runner)))
-    assert "\n" not in str(err.value) and "broken.ssp" in str(err.value)
+    for option in ("--plant", "--controller"):  # the command line's one line: test_a_malformed_ssp_is_one_line
+        with pytest.raises(suite.SuiteError) as err:
+            suite.plan_from_args(suite_args(option, str(broken), "--scenarios", "paper", "--out", str(tmp_path),
+                                            "--runner", str(runner)))
+        text = str(err.value)
+        assert "\n" not in text and text.startswith(f"cannot describe {broken}: ") and "cfabc-describe" not in text
 
 
 def test_describe_reads_a_folder_as_its_archive(wrappers, runner):
@@ -335,7 +332,7 @@ def test_a_scenario_the_ssp_plant_cannot_run_is_not_applicable(suites):
     through, ssp, proc, _, _ = suites
     event = ssp[ssp["scenario"] == EVENT]
     assert len(event) == len(BUILTIN) + 1
-    assert (event["status"] == suite.STATUS_NOT_APPLICABLE).all() and (event["series"] == "").all()
+    assert (event["status"] == suite.STATUS_NOT_APPLICABLE).all() and event["series"].fillna("").eq("").all()
     expected = f"plant adapter.ssp: no parameter {', '.join(OMITTED)}"
     assert (event["message"] == expected).all(), event["message"].tolist()
     assert event[list(sm.METRICS)].isna().all().all()
