@@ -622,6 +622,20 @@ def test_closed_loop_through_the_adapter_equals_the_direct_run(built, runs_ssp, 
 
 
 @needs_controller
+@pytest.mark.parametrize("plant", ["adapter", "InterfaceTruck"])
+def test_an_external_road_is_refused_not_replaced(built, runs_ssp, plant, tmp_path):
+    """road.source = 1 (external road inputs): neither truck has them. The adapter maps it
+    to a road mode ForeignTruck refuses, so that no other road runs in its place."""
+    out = tmp_path / "refused.csv"
+    env = dict(os.environ, LD_PRELOAD=libpython())
+    proc = subprocess.run([str(runs_ssp), "--plant", str(built[plant]), "--controller", str(CONTROLLER_FMU),
+                           "--stop-time", "0.01", "--step", str(H), "--start-values", "plant:road.source=1",
+                           "--csv", str(out)], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 1, proc.stderr
+    assert "cosim-run: error: plant" in proc.stderr and not out.exists()
+
+
+@needs_controller
 def test_the_nested_closed_loop_ssp_equals_the_direct_run(built, runs_ssp, direct_runs, tmp_path):
     names = ["body.z", "body.az", "body.pitch", "body.pitchAcc", "body.roll", "body.rollAcc"] + [
         f"{s}[{n}].{v}" for n in STATIONS for s, v in (("suspension", "deflection"), ("tire", "force"),

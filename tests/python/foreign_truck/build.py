@@ -142,8 +142,10 @@ def _mapping() -> list[Link]:
         Link("load.y", "parameter", "m", "Payload.PosY", "mm", -1.0),
         Link("road.speed", "parameter", "m/s", "Vehicle.Speed", "km/h"),
         Link("road.source", "parameter", None, "Road.Mode", None, integer=True,
-             mapping=((0, tp.ROAD_RANDOM), (2, tp.ROAD_BUMP)),
-             description="0 built-in random road -> 2, 2 built-in bump -> 3; 1 (external road) has no counterpart"),
+             mapping=((0, tp.ROAD_RANDOM), (1, 0), (2, tp.ROAD_BUMP)),
+             description="0 built-in random road -> 2, 2 built-in bump -> 3; 1 (external road inputs) has no "
+                         "counterpart: -> 0, which ForeignTruck refuses (Road.Mode is 1..3), so that no other "
+                         "road runs in its place"),
         Link("road.seed", "parameter", None, "Road.Seed", None, integer=True),
         Link("road.Gq", "parameter", "m3", "Road.Roughness", "cm3"),
         Link("road.n0", "parameter", "1/m", "Road.RefWavenumber", "1/km"),

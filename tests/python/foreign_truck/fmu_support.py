@@ -15,7 +15,7 @@ from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 
-from truck_physics import Truck, TruckParams
+from truck_physics import Truck, TruckError, TruckParams
 
 DEG = math.pi / 180.0
 
@@ -106,7 +106,11 @@ class TruckSlave(Fmi2Slave):
         from_field = from_field or (lambda v: v)
 
         def set_(value):
-            self.params = replace(self.params, **{field_name: to_field(int(value))})
+            value = int(value)
+            if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
+                # Refused when set, naming the variable, rather than at the end of initialization.
+                raise TruckError(f"{name} = {value} is outside [{minimum}, {maximum}]")
+            self.params = replace(self.params, **{field_name: to_field(value)})
 
         self.register_variable(RangedInteger(
             name, minimum=minimum, maximum=maximum, causality=Fmi2Causality.parameter,

@@ -115,9 +115,14 @@ class InterfaceTruck(TruckSlave):
         p("road.speed", "m/s", "speed", 1.0, "Vehicle speed")
 
         def set_source(value):
+            if int(value) not in SOURCE_TO_MODE:
+                raise TruckError(f"road.source = {int(value)}: this truck has the built-in roads 0 (random) "
+                                 "and 2 (bump) only")
             self.road_source = int(value)
 
         def set_side(value):
+            if int(value) not in SIDE_TO_TRACK:
+                raise TruckError(f"road.profile.side = {int(value)}: 0 both, 1 right, 2 left")
             self.profile_side = int(value)
 
         self.register_variable(RangedInteger(
