@@ -31,9 +31,13 @@ output of the metrics) the plant does not expose is not run but reported as "not
 applicable", naming what is missing (``applicability``); so is one whose value is
 outside the plant's declared range. ``fmus/`` holds the archive (a folder zipped).
 
-PythonFMU controllers (their generationTool says so) are supported: their binary
-expects the Python library in the process, as it is under fmpy, so the task preloads
-this interpreter's ``libpython`` into ``cosim-run`` (``LD_PRELOAD``; Linux only).
+PythonFMU controllers and plants (their generationTool says so) are supported: their
+binary expects the Python library in the process, as it is under fmpy, so the task
+preloads this interpreter's ``libpython`` into ``cosim-run`` (``LD_PRELOAD``; Linux only)
+and gives the interpreter the FMU starts there this one's home and ``sys.path``, so that
+the FMU's code imports the packages of the Python that runs the suite
+(``pythonfmu_env``). A PythonFMU that cannot be instantiated has its Python error (the
+traceback's last line) in its row's message.
 """
 
 from __future__ import annotations
@@ -50,7 +54,6 @@ import re
 import shlex
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import time
 import xml.etree.ElementTree as ET
@@ -61,6 +64,7 @@ from pathlib import Path
 from typing import Any
 
 from . import names as N
+from . import pythonfmu_env
 from . import suite_metrics as sm
 from . import systems
 from .names import CONTROLLER_FMU, PLANT_FMU, fmu_dir
@@ -402,6 +406,9 @@ class Settings:
     libpython: str = ""
     #: the plant is (or holds) a PythonFMU: every run needs the preload
     plant_python_fmu: bool = False
+    #: what a run with a PythonFMU adds to the environment (``pythonfmu_env.python_variables``:
+    #: the preload, and this interpreter's home and sys.path), taken once when the suite starts
+    python_env: tuple[tuple[str, str], ...] = ()
 
     def outputs(self) -> list[str]:
         return ([f"plant:{n}" for n in sm.PLANT_SIGNALS + sm.PLANT_CONSTANTS]
@@ -421,21 +428,15 @@ class Settings:
     def environment(self, task: Task) -> dict[str, str] | None:
         if not (task.controller.python_fmu or self.plant_python_fmu):
             return None
-        env = dict(os.environ)
-        env["LD_PRELOAD"] = " ".join(p for p in (self.libpython, env.get("LD_PRELOAD", "")) if p)
-        return env
+        return {**os.environ, **dict(self.python_env)}
 
 
 def shared_libpython() -> str:
     """This interpreter's shared Python library (PythonFMU binaries need its symbols)."""
-    libdir, name = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("LDLIBRARY")
-    candidate = Path(libdir or "") / (name or "")
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not candidate.is_file():
-        raise SuiteError(f"a PythonFMU controller needs a shared libpython, and this Python ({sys.executable}) "
-                         "has none (build it with --enable-shared)")
-    if not sys.platform.startswith("linux"):
-        raise SuiteError("PythonFMU controllers run through cosim-run on Linux only (LD_PRELOAD of libpython)")
-    return str(candidate)
+    try:
+        return pythonfmu_env.shared_libpython()
+    except pythonfmu_env.PythonFmuError as exc:
+        raise SuiteError(str(exc)) from None
 
 
 #: the runner's one-line FMI error, e.g. "controller Skyhook: fmi2DoStep returned Fatal at t = 0.05 s: detail"
@@ -499,6 +500,10 @@ def run_task(task: Task, settings: Settings) -> dict[str, Any]:
             elif proc.returncode != 0:
                 lines = (proc.stderr or proc.stdout).strip().splitlines()
                 row.update(parse_failure(lines[-1] if lines else f"cosim-run exited with {proc.returncode}"))
+                # a PythonFMU that cannot start says why only to a logger the runner cannot use
+                row["message"] = pythonfmu_env.with_python_error(
+                    row["message"], {"plant": settings.plant, "controller": task.controller.path},
+                    settings.environment(task))
             else:
                 table = read_series(csv)
                 write_series(table, Path(settings.series_dir) / task.series_name)
@@ -680,7 +685,8 @@ def plan_from_args(args: argparse.Namespace) -> Plan:
     series = args.out / "series"
     tasks = make_tasks(scenarios, controllers, args.seeds, args.max_duration)
     settings = Settings(str(runner().resolve()), str(snapshot / plant_file), str(series.resolve()),
-                        args.timeout, libpython, plant.python_fmu)
+                        args.timeout, libpython, plant.python_fmu,
+                        tuple(pythonfmu_env.python_variables(libpython).items()) if needs_python else ())
     return Plan(scenarios, controllers, tasks, settings, plant, fmus, args.out, files, not_applicable)
 
 

@@ -12,7 +12,9 @@ packaged FMUs in a subprocess, in a temporary directory of its own, and returns
 the scenario and the runner's metrics as one flat row. Runs are independent
 processes, so a crashing FMU costs one row (its ``error`` column says why), never
 the sweep. The table is written as Parquet and CSV, with summary plots
-(``sweep_plots``).
+(``sweep_plots``). A plant or controller that is (or holds) a PythonFMU runs with this
+interpreter's libpython, home and ``sys.path`` (``pythonfmu_env``), and when it cannot be
+instantiated its row's ``error`` gives its Python error.
 
 Designs:
 
@@ -57,7 +59,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from . import systems
+from . import pythonfmu_env, systems
 from .names import CONTROLLER_FMU, PLANT_FMU, fmu_dir
 from .options import FMI_HELP, fmi_version, positive, positive_int
 
@@ -213,6 +215,12 @@ class RunSettings:
     #: --set values, the same in every run
     fixed: tuple[tuple[str, str], ...] = ()
     timeout: float | None = 600.0
+    #: what the runner's environment needs for PythonFMUs (``pythonfmu_env.python_variables``);
+    #: empty when neither side is or holds one
+    python_env: tuple[tuple[str, str], ...] = ()
+
+    def environment(self) -> dict[str, str] | None:
+        return {**os.environ, **dict(self.python_env)} if self.python_env else None
 
     def command(self, scenario: Scenario, json_out: Path) -> list[str]:
         return self.runner_command(scenario.start_values(), json_out)
@@ -265,10 +273,14 @@ def run_native(settings: RunSettings, start_values: Sequence[tuple[str, str]], p
             out = Path(tmp) / "metrics.json"
             csv_out = Path(tmp) / "run.csv" if read_csv is not None else None
             proc = subprocess.run(settings.runner_command(start_values, out, csv_out, outputs), cwd=tmp,
-                                  capture_output=True, text=True, timeout=settings.timeout)
+                                  capture_output=True, text=True, timeout=settings.timeout,
+                                  env=settings.environment())
             if proc.returncode != 0:
                 lines = (proc.stderr or proc.stdout).strip().splitlines()
                 result.error = lines[-1] if lines else f"cosim-run exited with {proc.returncode}"
+                result.error = pythonfmu_env.with_python_error(
+                    result.error, {"plant": settings.plant, "controller": settings.controller},
+                    settings.environment())
             else:
                 result.doc = json.loads(out.read_text())
                 if csv_out is not None:
@@ -674,8 +686,14 @@ def run_settings(args: argparse.Namespace, plant: Path, controller: Path,
                  fixed: Sequence[tuple[str, str]] = ()) -> RunSettings:
     """The settings of every task, once the runner is found (or built)."""
     runner = find_runner(args.runner, build=not args.no_build)
+    python_env: tuple[tuple[str, str], ...] = ()
+    if pythonfmu_env.python_fmus(plant) or pythonfmu_env.python_fmus(controller):
+        try:
+            python_env = tuple(pythonfmu_env.python_variables(pythonfmu_env.shared_libpython()).items())
+        except pythonfmu_env.PythonFmuError as exc:
+            raise SweepError(str(exc)) from None
     return RunSettings(str(runner.resolve()), str(plant.resolve()), str(controller.resolve()),
-                       args.duration, args.step, tuple(fixed), args.timeout)
+                       args.duration, args.step, tuple(fixed), args.timeout, python_env)
 
 
 def plan_from_args(args: argparse.Namespace) -> Plan:
