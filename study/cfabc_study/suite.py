@@ -307,15 +307,25 @@ def applicability(info: FmuInfo, sc: Scenario) -> str:
     """"" if the plant can run scenario ``sc``; else why not, naming every parameter the
     scenario sets that the plant does not expose (or whose value is outside the plant's
     range) and every output its metrics read that the plant lacks. Such a scenario is
-    reported as not applicable: run without them it would run with wrong values."""
+    reported as not applicable: run without them it would run with wrong values.
+
+    A system's parameter connector without a start value is taken as connected to no
+    component: describe gives a connected one the start of what it feeds (a component
+    parameter always has one), and the runner accepts a connector that feeds nothing,
+    which would take the scenario's value and drop it."""
     outputs = info.by_causality("output")
     params = [n for n in sc.plant_values() if n not in info.variables
               or info.variables[n].causality not in ("parameter", "input")]
+    dangling = [n for n in sc.plant_values() if n not in params and info.kind == "ssp"
+                and info.variables[n].start is None]
     signals = [n for n in sm.PLANT_SIGNALS if n not in outputs]
     constants = [n for n in sm.PLANT_CONSTANTS if n not in info.variables and n not in params]
     problems = []
     if params:
         problems.append(f"no parameter {', '.join(params)}")
+    if dangling:
+        problems.append(f"no start value for the parameter connector{'s' if len(dangling) > 1 else ''} "
+                        f"{', '.join(dangling)}, so it feeds no component")
     if signals:
         problems.append(f"no output {', '.join(signals)}")
     if constants:

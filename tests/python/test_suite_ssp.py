@@ -262,10 +262,27 @@ def test_describe_reads_a_folder_as_its_archive(wrappers, runner):
     assert info.kind == "ssp" and info.model_identifier == "Adapter" and not info.python_fmu
     assert [c.model_identifier for c in info.components] == ["HeavyVehicle7Dof"]
     fmu = suite.read_fmu(PLANT)
-    assert set(info.variables) == set(fmu.variables) - set(OMITTED) - {
-        v.name for v in fmu.variables.values() if v.causality == "input" and v.name not in suite.ACTUATORS}
+    exposed = {n for n, _, _ in plant_connectors()}
+    assert set(info.variables) == exposed and not exposed & set(OMITTED)
+    assert {n: v.causality for n, v in info.variables.items()} == {n: k for n, k, _ in plant_connectors()}
     for name in ("road.speed", "body.mass", "suspension[3].lx", "road.seed"):  # starts from the component
         assert float(info.variables[name].start) == float(fmu.variables[name].start), name
+
+
+def test_a_parameter_connector_that_feeds_nothing_is_not_exposed(wrappers, runner, tmp_path):
+    """cosim-run accepts a system connector connected to nothing; setting it would change
+    nothing, so the scenarios that set it are not applicable either."""
+    folder = tmp_path / "Dangling"
+    write_wrapper(folder, "Dangling", "truck", PLANT, plant_connectors())
+    ssd = (folder / systems.SSD).read_text()
+    loose = "".join(f'<ssd:Connector name="{n}" kind="parameter"><ssc:Real/></ssd:Connector>' for n in OMITTED[:3])
+    (folder / systems.SSD).write_text(ssd.replace("<ssd:System name=\"Dangling\"><ssd:Connectors>",
+                                                  "<ssd:System name=\"Dangling\"><ssd:Connectors>" + loose, 1))
+    plan = suite.plan_from_args(suite_args("--plant", str(folder), "--scenarios", f"paper,{EVENT}",
+                                           "--out", str(tmp_path / "out"), "--runner", str(runner)))
+    assert plan.not_applicable == {EVENT: (
+        f"plant Dangling: no parameter {OMITTED[3]}; no start value for the parameter connectors "
+        f"{', '.join(OMITTED[:3])}, so it feeds no component")}
 
 
 def test_the_plan_snapshots_a_folder_system_as_its_zip(wrappers, runner, tmp_path):
