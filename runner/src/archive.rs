@@ -127,47 +127,49 @@ pub fn extract(archive: &Path, dest: &Path, limits: &Limits) -> Result<()> {
 
     let mut written: u64 = 0;
     for entry in &plan {
+        // Errors name the entry: "cannot unpack for X.fmu: entry 'a/b': <why>".
+        let failed = |source: io::Error| Error::Io {
+            path: archive.to_path_buf(),
+            what: "unpack",
+            source: io::Error::new(source.kind(), format!("entry '{}': {source}", printable(&entry.name))),
+        };
         let out = dest.join(&entry.rel);
-        match entry.kind {
-            Kind::Dir => fs::create_dir_all(&out).map_err(io_err("create a directory while unpacking"))?,
-            Kind::File => {
-                if let Some(parent) = out.parent() {
-                    fs::create_dir_all(parent).map_err(io_err("create a directory while unpacking"))?;
-                }
-                let mut reader = zip.by_index(entry.index).map_err(zip_err)?;
-                // create_new: never through an existing file or link.
-                let mut target = OpenOptions::new()
-                    .write(true)
-                    .create_new(true)
-                    .open(&out)
-                    .map_err(io_err("create a file while unpacking"))?;
-                let remaining = limits.max_unpacked_bytes.saturating_sub(written);
-                // One byte more than allowed tells "exactly at the cap" from "past it".
-                let copied = io::copy(&mut (&mut reader).take(remaining.saturating_add(1)), &mut target);
-                drop(target);
-                let copied = match copied {
-                    Ok(n) => n,
-                    Err(source) => {
-                        let _ = fs::remove_file(&out);
-                        return Err(Error::Io {
-                            path: archive.to_path_buf(),
-                            what: "unpack an entry",
-                            source: io::Error::new(source.kind(), format!("{}: {source}", printable(&entry.name))),
-                        });
-                    }
-                };
-                if copied > remaining {
-                    let _ = fs::remove_file(&out);
-                    return Err(Error::ArchiveTooLarge {
-                        path: archive.to_path_buf(),
-                        entry: printable(&entry.name),
-                        limit: limits.max_unpacked_bytes,
-                    });
-                }
-                written += copied;
-                set_mode(&out, entry.mode).map_err(io_err("set the permissions of an unpacked file"))?;
-            }
+        if entry.kind == Kind::Dir {
+            fs::create_dir_all(&out).map_err(failed)?;
+            continue;
         }
+        if let Some(parent) = out.parent() {
+            fs::create_dir_all(parent).map_err(failed)?;
+        }
+        let mut reader = zip.by_index(entry.index).map_err(zip_err)?;
+        // create_new: never through an existing file or link.
+        let mut target = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&out)
+            .map_err(failed)?;
+        let remaining = limits.max_unpacked_bytes.saturating_sub(written);
+        // One byte more than allowed tells "exactly at the cap" from "past it".
+        let copied = io::copy(&mut (&mut reader).take(remaining.saturating_add(1)), &mut target);
+        drop(target);
+        let copied = match copied {
+            Ok(n) if n <= remaining => n,
+            Ok(_) => {
+                let _ = fs::remove_file(&out);
+                return Err(Error::ArchiveTooLarge {
+                    path: archive.to_path_buf(),
+                    entry: printable(&entry.name),
+                    limit: limits.max_unpacked_bytes,
+                });
+            }
+            Err(source) => {
+                // A corrupt stream or a wrong checksum: no half-written file stays.
+                let _ = fs::remove_file(&out);
+                return Err(failed(source));
+            }
+        };
+        written += copied;
+        set_mode(&out, entry.mode).map_err(failed)?;
     }
     Ok(())
 }
@@ -615,6 +617,32 @@ mod tests {
         };
         let err = extract(&path, &tmp.path().join("out"), &limits).expect_err("the lie got through");
         assert!(matches!(err, Error::ArchiveTooLarge { .. }), "{err}");
+    }
+
+    #[test]
+    fn a_corrupt_entry_is_named_and_not_left_half_written() {
+        let tmp = scratch();
+        let mut bytes = Vec::new();
+        {
+            let mut zip = zip::ZipWriter::new(io::Cursor::new(&mut bytes));
+            let options = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+            zip.start_file("good", options).expect("start");
+            zip.write_all(b"fine").expect("write");
+            zip.start_file("bad", options).expect("start");
+            zip.write_all(&[5; 100]).expect("write");
+            zip.finish().expect("finish");
+        }
+        // Flip one byte of "bad"'s data: its checksum no longer matches.
+        let at = bytes.windows(100).position(|w| w == [5; 100]).expect("data") + 50;
+        bytes[at] = 6;
+        let path = tmp.path().join("corrupt.zip");
+        fs::write(&path, &bytes).expect("write");
+        let dest = tmp.path().join("out");
+        let err = extract(&path, &dest, &Limits::default()).expect_err("corrupt entry accepted");
+        let text = err.to_string();
+        assert!(text.contains("entry 'bad'") && text.contains("checksum"), "{text}");
+        assert!(!dest.join("bad").exists(), "the corrupt entry stayed");
+        assert_eq!(fs::read(dest.join("good")).expect("read"), b"fine");
     }
 
     #[test]
