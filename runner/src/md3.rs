@@ -72,7 +72,8 @@ const TYPES: [&str; 15] = [
     "Enumeration",
 ];
 
-fn attributes(e: &BytesStart) -> Result<Vec<(String, String)>, String> {
+/// The attributes of an element, unescaped (shared with [`crate::mdinfo`]).
+pub(crate) fn attributes(e: &BytesStart) -> Result<Vec<(String, String)>, String> {
     e.attributes()
         .map(|a| {
             let a = a.map_err(|err| err.to_string())?;
@@ -83,7 +84,7 @@ fn attributes(e: &BytesStart) -> Result<Vec<(String, String)>, String> {
         .collect()
 }
 
-fn get<'a>(attrs: &'a [(String, String)], key: &str) -> Option<&'a str> {
+pub(crate) fn get<'a>(attrs: &'a [(String, String)], key: &str) -> Option<&'a str> {
     attrs.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
 }
 

@@ -11,10 +11,11 @@ use std::collections::HashMap;
 use std::io::Read as _;
 use std::path::Path;
 
-use quick_xml::events::{BytesStart, Event};
+use quick_xml::events::Event;
 use quick_xml::Reader;
 
 use crate::error::{Error, Result};
+use crate::md3::{attributes, get};
 use crate::units::Unit;
 
 /// Per-variable attributes, by variable name.
@@ -46,21 +47,6 @@ impl MdInfo {
     pub fn is_python_fmu(&self) -> bool {
         self.generation_tool.starts_with("PythonFMU")
     }
-}
-
-fn attributes(e: &BytesStart) -> std::result::Result<Vec<(String, String)>, String> {
-    e.attributes()
-        .map(|a| {
-            let a = a.map_err(|err| err.to_string())?;
-            let key = String::from_utf8_lossy(a.key.as_ref()).into_owned();
-            let value = a.unescape_value().map_err(|err| err.to_string())?.into_owned();
-            Ok((key, value))
-        })
-        .collect()
-}
-
-fn get<'a>(attrs: &'a [(String, String)], key: &str) -> Option<&'a str> {
-    attrs.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
 }
 
 fn float(attrs: &[(String, String)], key: &str) -> Option<f64> {

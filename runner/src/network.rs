@@ -28,8 +28,8 @@ use std::time::Instant;
 use crate::error::{Error, Result};
 use crate::fmu::{Causality, Fmu, Kind, Port, Slave, Slot, Value, VarType};
 use crate::mdinfo::MdInfo;
-use crate::metrics::{self, Metrics};
-use crate::sim::{self, Column, Connection, RunConfig, RunResult, ROLES};
+use crate::metrics;
+use crate::sim::{self, Connection, RunConfig, RunResult, ROLES};
 use crate::ssp::ssd::{self, ConnKind, ConnType, ParamValue, Transform};
 use crate::ssp::LoadedSystem;
 use crate::units::{self, Unit};
@@ -1476,20 +1476,7 @@ pub fn run(fmus: &[&Fmu], plan: &NetPlan, logging_on: bool) -> Result<RunResult>
     for (fmu, (_, _, role)) in fmus.iter().zip(&plan.members) {
         slaves.push(fmu.instantiate(role, logging_on)?);
     }
-    for s in &mut slaves {
-        s.setup_experiment(0.0, Some(plan.stop_time))?;
-    }
-    for (s, values) in slaves.iter_mut().zip(&plan.start_values) {
-        for (_, vr, value) in values {
-            s.set_value(*vr, value)?;
-        }
-    }
-    for s in &mut slaves {
-        s.enter_initialization_mode()?;
-    }
-    for s in &mut slaves {
-        s.exit_initialization_mode()?;
-    }
+    sim::initialize(&mut slaves, &plan.start_values, plan.stop_time)?;
     let mut reads = plan.reads.clone();
     let mut writes = plan.writes.clone();
     let mut time = Vec::with_capacity(samples);
@@ -1534,64 +1521,19 @@ pub fn run(fmus: &[&Fmu], plan: &NetPlan, logging_on: bool) -> Result<RunResult>
     }
     drop(slaves);
     let sim_seconds = started.elapsed().as_secs_f64();
-    let columns: Vec<Column> = plan
+    let specs = plan
         .columns
         .iter()
-        .zip(data)
-        .map(|(spec, values)| Column {
-            name: spec.name.clone(),
-            variable: spec.variable.clone(),
-            side: spec.side,
-            ty: spec.ty,
-            values,
-        })
-        .collect();
-    let signals: Vec<(&str, &[f64])> = plan
-        .metric_columns
-        .iter()
-        .map(|(name, i)| (name.as_str(), columns[*i].values.as_slice()))
-        .collect();
-    let metrics = Metrics::compute(&time, &signals);
-    Ok(RunResult {
-        model_identifiers: plan.names.clone(),
-        stop_time: plan.stop_time,
-        step: plan.step,
-        steps: plan.steps,
-        connections: plan.connections.clone(),
+        .map(|c| (c.name.clone(), c.variable.clone(), c.side, c.ty));
+    Ok(RunResult::new(
+        plan.names.clone(),
+        (plan.stop_time, plan.step, plan.steps),
+        plan.connections.clone(),
         time,
-        columns,
-        selected: plan.selected.clone(),
-        metrics,
+        specs.zip(data),
+        (plan.selected.clone(), &plan.metric_columns),
         sim_seconds,
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn chains_apply_in_order_and_invert() {
-        let steps = vec![
-            Step::Affine {
-                factor: 1e-3,
-                offset: 0.0,
-            },
-            Step::Affine {
-                factor: -1.0,
-                offset: 0.5,
-            },
-        ];
-        assert_eq!(apply(&steps, 2000.0), -1.5);
-        let inv = inverse(&steps).expect("invertible");
-        assert_eq!(apply(&inv, -1.5), 2000.0);
-        let map = vec![Step::IntMap(vec![(0, 2), (2, 1)])];
-        assert_eq!(apply(&map, 0.0), 2.0);
-        assert_eq!(apply(&map, 2.0), 1.0);
-        assert_eq!(apply(&map, 7.0), 7.0, "unmapped values pass unchanged");
-        assert!(inverse(&[Step::IntMap(vec![(0, 1), (2, 1)])]).is_none());
-        assert_eq!(apply(&[Step::BoolMap(vec![(true, false), (false, true)])], 1.0), 0.0);
-    }
+    ))
 }
 
 /// A system connector as `cosim-run describe` reports it.
@@ -1711,4 +1653,32 @@ fn steps_flip(steps: &[Step]) -> bool {
         .count()
         % 2
         == 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chains_apply_in_order_and_invert() {
+        let steps = vec![
+            Step::Affine {
+                factor: 1e-3,
+                offset: 0.0,
+            },
+            Step::Affine {
+                factor: -1.0,
+                offset: 0.5,
+            },
+        ];
+        assert_eq!(apply(&steps, 2000.0), -1.5);
+        let inv = inverse(&steps).expect("invertible");
+        assert_eq!(apply(&inv, -1.5), 2000.0);
+        let map = vec![Step::IntMap(vec![(0, 2), (2, 1)])];
+        assert_eq!(apply(&map, 0.0), 2.0);
+        assert_eq!(apply(&map, 2.0), 1.0);
+        assert_eq!(apply(&map, 7.0), 7.0, "unmapped values pass unchanged");
+        assert!(inverse(&[Step::IntMap(vec![(0, 1), (2, 1)])]).is_none());
+        assert_eq!(apply(&[Step::BoolMap(vec![(true, false), (false, true)])], 1.0), 0.0);
+    }
 }

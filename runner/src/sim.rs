@@ -405,6 +405,26 @@ fn resolve_any<'f>(fmus: [&'f Fmu; 2], full: &str) -> Result<(usize, &'f Variabl
     }
 }
 
+/// Step 1 of the algorithm for instantiated FMUs, each phase for every FMU in turn:
+/// SetupExperiment, the start values, Enter and Exit Initialization Mode.
+pub fn initialize(slaves: &mut [Slave], start_values: &[Vec<(String, u32, Value)>], stop_time: f64) -> Result<()> {
+    for s in slaves.iter_mut() {
+        s.setup_experiment(0.0, Some(stop_time))?;
+    }
+    for (s, values) in slaves.iter_mut().zip(start_values) {
+        for (_, vr, value) in values {
+            s.set_value(*vr, value)?;
+        }
+    }
+    for s in slaves.iter_mut() {
+        s.enter_initialization_mode()?;
+    }
+    for s in slaves.iter_mut() {
+        s.exit_initialization_mode()?;
+    }
+    Ok(())
+}
+
 /// The two instances in the state the loop needs, with their exchange buffers.
 pub struct Coupled<'f> {
     slaves: [Slave<'f>; 2],
@@ -420,20 +440,7 @@ impl<'f> Coupled<'f> {
         let a = fmus[0].instantiate(ROLES[0], logging_on)?;
         let b = fmus[1].instantiate(ROLES[1], logging_on)?;
         let mut slaves = [a, b];
-        for s in &mut slaves {
-            s.setup_experiment(0.0, Some(plan.stop_time))?;
-        }
-        for (s, values) in slaves.iter_mut().zip(&plan.start_values) {
-            for (_, vr, value) in values {
-                s.set_value(*vr, value)?;
-            }
-        }
-        for s in &mut slaves {
-            s.enter_initialization_mode()?;
-        }
-        for s in &mut slaves {
-            s.exit_initialization_mode()?;
-        }
+        initialize(&mut slaves, &plan.start_values, plan.stop_time)?;
         let mut c = Coupled {
             slaves,
             reads: plan.reads.clone(),
@@ -518,6 +525,45 @@ pub struct RunResult {
 }
 
 impl RunResult {
+    /// Assembles a result from the recorded columns `(name, variable, side, type)` with
+    /// their values, and computes the metrics from the columns `metric_columns` names.
+    pub fn new(
+        model_identifiers: [String; 2],
+        (stop_time, step, steps): (f64, f64, u64),
+        connections: Vec<Connection>,
+        time: Vec<f64>,
+        recorded: impl Iterator<Item = ((String, String, usize, VarType), Vec<f64>)>,
+        (selected, metric_columns): (Vec<usize>, &[(String, usize)]),
+        sim_seconds: f64,
+    ) -> RunResult {
+        let columns: Vec<Column> = recorded
+            .map(|((name, variable, side, ty), values)| Column {
+                name,
+                variable,
+                side,
+                ty,
+                values,
+            })
+            .collect();
+        let signals: Vec<(&str, &[f64])> = metric_columns
+            .iter()
+            .map(|(name, i)| (name.as_str(), columns[*i].values.as_slice()))
+            .collect();
+        let metrics = Metrics::compute(&time, &signals);
+        RunResult {
+            model_identifiers,
+            stop_time,
+            step,
+            steps,
+            connections,
+            time,
+            columns,
+            selected,
+            metrics,
+            sim_seconds,
+        }
+    }
+
     /// The recorded values of `name` (a CSV header or a plain variable name).
     pub fn column(&self, name: &str) -> Option<&[f64]> {
         self.columns
@@ -562,40 +608,22 @@ pub fn run_plan(fmus: [&Fmu; 2], plan: &Plan, logging_on: bool) -> Result<RunRes
     }
     c.terminate()?;
     let sim_seconds = started.elapsed().as_secs_f64();
-
-    let columns: Vec<Column> = plan
+    let specs = plan
         .columns
         .iter()
-        .zip(data)
-        .map(|(spec, values)| Column {
-            name: spec.name.clone(),
-            variable: spec.variable.clone(),
-            side: spec.side,
-            ty: spec.ty,
-            values,
-        })
-        .collect();
-    let signals: Vec<(&str, &[f64])> = plan
-        .metric_columns
-        .iter()
-        .map(|(name, i)| (name.as_str(), columns[*i].values.as_slice()))
-        .collect();
-    let metrics = Metrics::compute(&time, &signals);
-    Ok(RunResult {
-        model_identifiers: [
+        .map(|c| (c.name.clone(), c.variable.clone(), c.side, c.ty));
+    Ok(RunResult::new(
+        [
             fmus[0].model_identifier().to_owned(),
             fmus[1].model_identifier().to_owned(),
         ],
-        stop_time: plan.stop_time,
-        step: plan.step,
-        steps: plan.steps,
-        connections: plan.connections.clone(),
+        (plan.stop_time, plan.step, plan.steps),
+        plan.connections.clone(),
         time,
-        columns,
-        selected: plan.selected.clone(),
-        metrics,
+        specs.zip(data),
+        (plan.selected.clone(), &plan.metric_columns),
         sim_seconds,
-    })
+    ))
 }
 
 #[cfg(test)]

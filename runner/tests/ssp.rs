@@ -156,6 +156,24 @@ fn with_units(ssd: &str, units: &str) -> String {
     ssd.replace("</ssd:System>", &format!("</ssd:System>{units}"))
 }
 
+/// `xml` without any `dependencies` or `dependenciesKind` attribute.
+fn without_dependencies(xml: &str) -> String {
+    let mut out = String::with_capacity(xml.len());
+    let mut rest = xml;
+    while let Some(at) = rest.find(" dependencies") {
+        out.push_str(&rest[..at]);
+        let after = &rest[at + 1..];
+        // Skip `name="value"`.
+        let close = after
+            .find('"')
+            .and_then(|q| after[q + 1..].find('"').map(|e| q + 1 + e + 1))
+            .expect("a quoted value");
+        rest = &after[close..];
+    }
+    out.push_str(rest);
+    out
+}
+
 /// A copy of the plant whose outputs declare no dependencies, which FMI reads as
 /// depending on every input: direct feedthrough.
 fn feedthrough_plant(dir: &Path) -> PathBuf {
@@ -169,10 +187,7 @@ fn feedthrough_plant(dir: &Path) -> PathBuf {
         let mut bytes = Vec::new();
         entry.read_to_end(&mut bytes).expect("read");
         if name == "modelDescription.xml" {
-            bytes = String::from_utf8(bytes)
-                .expect("utf-8")
-                .replace(" dependencies=\"\"", "")
-                .into_bytes();
+            bytes = without_dependencies(&String::from_utf8(bytes).expect("utf-8")).into_bytes();
         }
         if entry.is_dir() {
             dst.add_directory(name, zip::write::SimpleFileOptions::default())
@@ -601,7 +616,10 @@ fn our_suspension_system_ssp_gives_the_csv_of_the_pair_by_names() {
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         std::fs::read(csv).expect("csv")
     };
-    let from_ssp = run(vec![ssp_path.to_string_lossy().into_owned()], &dir.join("suspension-system.csv"));
+    let from_ssp = run(
+        vec![ssp_path.to_string_lossy().into_owned()],
+        &dir.join("suspension-system.csv"),
+    );
     let mut args = vec![
         common::dist(common::PLANT).to_string_lossy().into_owned(),
         common::dist(common::CONTROLLER).to_string_lossy().into_owned(),
@@ -615,5 +633,8 @@ fn our_suspension_system_ssp_gives_the_csv_of_the_pair_by_names() {
     let by_names = run(args, &dir.join("suspension-pair.csv"));
     assert_eq!(from_ssp.len(), by_names.len());
     assert!(from_ssp == by_names, "the CSVs differ");
-    assert!(from_ssp.iter().filter(|&&b| b == b'\n').count() == 20_002, "header + 20,001 samples");
+    assert!(
+        from_ssp.iter().filter(|&&b| b == b'\n').count() == 20_002,
+        "header + 20,001 samples"
+    );
 }
