@@ -438,7 +438,6 @@ FLAT_TRUCK_PARAMETERS = ("Vehicle.Speed", "Road.Mode", "Road.Seed", "Road.Roughn
 
 def truck_ssv() -> bytes:
     """The truck's defaults (its own names and units) as an SSP parameter set file."""
-    units: set[str] = set()
     their_unit = {link.theirs: link.their_unit for link in MAPPING}
     root = ET.Element(_q("ssv", "ParameterSet"), {"version": "1.0", "name": "ForeignTruckDefaults"})
     params = ET.SubElement(root, _q("ssv", "Parameters"))
@@ -456,7 +455,6 @@ def truck_ssv() -> bytes:
                 used.add(unit)
             ET.SubElement(par, _q("ssv", "Real"), attrs)
     _units(ET.SubElement(root, _q("ssv", "Units")), sorted(used))
-    units |= used
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
