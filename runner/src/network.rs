@@ -1207,6 +1207,21 @@ impl NetPlan {
                     causality: Causality::Parameter,
                     variability: crate::fmu::Variability::Fixed,
                 };
+                let mut reached = Vec::new();
+                b.trace_forward(n, Vec::new(), &mut reached, 0);
+                if reached.is_empty() {
+                    let side = match n {
+                        Node::Var(k, _) => b.members[k].side,
+                        Node::Conn(s, _) => b.systems[s].side,
+                    };
+                    return Err(b.side_error(
+                        side,
+                        format!(
+                            "--start-values {full}: the connector '{}' is connected to no FMU variable, so the value would be lost",
+                            b.node_name(n)
+                        ),
+                    ));
+                }
                 assignments.push((n, Value::parse(&probe, text)?));
             }
         }
