@@ -164,6 +164,7 @@ def suite_rows(fmus, tmp_path_factory):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     rows = pd.read_csv(out / "results.csv", keep_default_na=False, na_values=["nan", "NaN", ""],
                        float_precision="round_trip")
+    rows["message"] = rows["message"].fillna("")  # a run that succeeded has none
     # by key: the broken controller has the numpy one's model identifier, so it is "numpycontroller-2"
     return proc, rows.set_index("controller")
 
