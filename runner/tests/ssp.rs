@@ -557,6 +557,7 @@ fn a_system_is_a_plant_for_cosim_run() {
     }
     conns += "<ssd:Connector name=\"load.ratio\" kind=\"parameter\"><ssc:Real/></ssd:Connector>";
     wiring += &connection(("", "load.ratio"), ("plant", "load.ratio"), "");
+    conns += "<ssd:Connector name=\"spare\" kind=\"parameter\"><ssc:Real/></ssd:Connector>";
     let ssd = closed_loop_ssd(&conns, &component("plant", common::PLANT, ""), &wiring);
     let dir = folder("wrapper", &ssd, &[]);
     let out = common::target_dir("ssp-tests").join("wrapper.csv");
@@ -584,6 +585,18 @@ fn a_system_is_a_plant_for_cosim_run() {
         header.contains(&"actuator[1].force"),
         "the controller's outputs too: {header:?}"
     );
+    // A value for a connector that reaches no FMU would be lost: refused.
+    let lost = Command::new(env!("CARGO_BIN_EXE_cosim-run"))
+        .arg("--plant")
+        .arg(&dir)
+        .arg("--controller")
+        .arg(common::dist(common::CONTROLLER))
+        .args(["--stop-time", "0.01", "--start-values", "plant:spare=1"])
+        .output()
+        .expect("starts");
+    let stderr = String::from_utf8_lossy(&lost.stderr);
+    assert_eq!(lost.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("'spare' is connected to no FMU variable"), "{stderr}");
 }
 
 #[test]
