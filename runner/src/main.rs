@@ -150,11 +150,41 @@ fn main() -> ExitCode {
             bench::run(&args, &mut io::stdout())
         }
     };
-    match outcome {
-        Ok(()) => ExitCode::SUCCESS,
+    let code = match outcome {
+        Ok(()) => 0,
         Err(e) => {
             eprintln!("cosim-run: error: {}", e.one_line());
-            ExitCode::FAILURE
+            1
         }
-    }
+    };
+    end(code)
+}
+
+/// Ends the process with the run's status once everything it has to say is written,
+/// without the exit-time teardown of the FMU libraries that stay mapped.
+///
+/// Why: a library can crash in that teardown after a run that succeeded, and the status
+/// would then lie about the run. PythonFMU 0.7's library is never unloaded by dlclose
+/// (its GNU-unique C++ template statics make glibc mark it NODELETE), so its teardown
+/// runs inside exit(): first the C++ destructor of its global `shared_ptr<PyState>` (an
+/// atexit handler: it finalizes the interpreter and frees the control block), then, from
+/// `_dl_fini`, its `__attribute__((destructor))`, which assigns nullptr to that destroyed
+/// shared_ptr and so decrements a count in freed heap memory. The next free() that checks
+/// the heap aborts ("free(): corrupted unsorted chunks"; with numpy loaded, its bundled
+/// libgfortran's finalizer) and a run whose files are written ends with SIGABRT (valgrind:
+/// an invalid read in finalizePythonInterpreter on a block freed by __run_exit_handlers).
+/// By the time `main` gets here every instance is freed (FreeInstance, the standard's last
+/// call), every unpacked folder deleted and every output file flushed and closed; nothing
+/// an FMU owes the master is left for exit() to do. A crash during the run is not hidden:
+/// it happens before this point. What is skipped: buffered C stdio output of an FMU.
+#[cfg(unix)]
+fn end(code: u8) -> ExitCode {
+    let _ = io::stdout().flush();
+    let _ = io::stderr().flush();
+    signal_hook::low_level::exit(i32::from(code))
+}
+
+#[cfg(not(unix))]
+fn end(code: u8) -> ExitCode {
+    ExitCode::from(code)
 }

@@ -779,17 +779,20 @@ impl<'a> Builder<'a> {
                 .iter()
                 .position(|v| v.name == name)
                 .map(|i| Node::Var(k, i)),
-            // A system's connector or `component.variable`; else a variable name only
-            // one of its FMUs has (as the CSV of a system without outputs names them).
+            // A system's connector or `component.variable`; else an output name only
+            // one of its FMUs has (as the CSV of a system without outputs names them),
+            // else a variable name only one of them has.
             Top::System(s) => self.resolve_in_system(s, name).or_else(|| {
-                let mut hits = (0..self.members.len())
+                let hits: Vec<Node> = (0..self.members.len())
                     .filter(|&k| self.members[k].side == side)
                     .filter_map(|k| {
                         let vars = self.members[k].fmu.variables();
                         vars.iter().position(|v| v.name == name).map(|i| Node::Var(k, i))
-                    });
-                match (hits.next(), hits.next()) {
-                    (Some(n), None) => Some(n),
+                    })
+                    .collect();
+                let outputs: Vec<Node> = hits.iter().copied().filter(|n| self.is_output(*n)).collect();
+                match (outputs.as_slice(), hits.as_slice()) {
+                    ([one], _) | ([], [one]) => Some(*one),
                     _ => None,
                 }
             }),

@@ -651,3 +651,28 @@ fn our_suspension_system_ssp_gives_the_csv_of_the_pair_by_names() {
         "header + 20,001 samples"
     );
 }
+
+#[test]
+fn fmi2_and_fmi3_components_mix_in_one_system() {
+    // The FMI 3.0 controller beside the FMI 2.0 plant: the same outputs to the bit.
+    let ssd = closed_loop_ssd(
+        "",
+        &format!(
+            "{}{}",
+            component("plant", common::PLANT, ""),
+            component("controller", "fmi3-CfabcController.fmu", "")
+        ),
+        &loop_connections("plant", "controller"),
+    );
+    let dir = folder("mixed", &ssd, &[]);
+    std::fs::copy(
+        common::dist3(common::CONTROLLER),
+        dir.join("resources/fmi3-CfabcController.fmu"),
+    )
+    .expect("copy");
+    let sys = run_system(&dir, &config(1.0, &["body.az", "actuator[2].force"], &[])).expect("runs");
+    let pair = run_pair(&config(1.0, &["body.az", "actuator[2].force"], &[]));
+    for name in ["body.az", "actuator[2].force"] {
+        assert!(same_bits(column(&sys, name), column(&pair, name)), "{name}");
+    }
+}

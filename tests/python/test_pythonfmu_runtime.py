@@ -47,15 +47,6 @@ DEFLECTIONS = [f"suspension[{i}].deflection" for i in (1, 2, 3, 4)]
 #: the module the broken controller imports: next to its source when it is built, not in its FMU
 BUILD_ONLY = "cfabc_build_only_helper"
 
-#: (a)'s and (b)'s exit status is not right yet: cosim-run still runs PythonFMU 0.7's
-#: exit-time teardown, whose use after free aborts or not depending on the heap's layout
-#: (the command line, the paths), so a run may or may not fail. The fix, ending the process
-#: with _exit once the outputs are written, needs unsafe in runner/src/main.rs; remove this
-#: mark when it is in. Not strict: a lucky layout passes today.
-EXIT_FIX_PENDING = pytest.mark.xfail(
-    strict=False, reason="cosim-run still runs PythonFMU 0.7's exit-time teardown (use after free, "
-    "SIGABRT at exit for some heap layouts)")
-
 
 def build(source: Path, out: Path, model: str) -> Path:
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
@@ -134,7 +125,6 @@ def test_numpy_plant_csv_is_its_exact_discretization(plant_run):
     assert abs(x[-1, 0]) < z0
 
 
-@EXIT_FIX_PENDING
 def test_numpy_plant_runs_exit_0(plant_run, fmus, runner, tmp_path):
     """The exit status of successful runs is 0, for several command lines: the heap's layout
     at exit, which decided whether the teardown's use after free aborted, changes with them."""
@@ -169,7 +159,6 @@ def suite_rows(fmus, tmp_path_factory):
     return proc, rows.set_index("controller")
 
 
-@EXIT_FIX_PENDING
 def test_a_numpy_controller_runs_in_the_suite(fmus, suite_rows):
     _, rows = suite_rows
     numpy_row, skyhook = rows.loc["numpycontroller"], rows.loc["skyhook"]
