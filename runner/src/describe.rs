@@ -14,6 +14,8 @@ use crate::ssp;
 
 struct Row {
     name: String,
+    /// For a system's connector: whether an FMU variable is behind it.
+    connected: Option<bool>,
     causality: String,
     variability: String,
     ty: String,
@@ -32,7 +34,7 @@ fn rows_json(rows: &[Row]) -> String {
         .iter()
         .map(|r| {
             format!(
-                "    {{\"name\": {}, \"causality\": {}, \"variability\": {}, \"type\": {}, \"unit\": {}, \"start\": {}, \"min\": {}, \"max\": {}}}",
+                "    {{\"name\": {}, \"causality\": {}, \"variability\": {}, \"type\": {}, \"unit\": {}, \"start\": {}, \"min\": {}, \"max\": {}{}}}",
                 json_string(&r.name),
                 json_string(&r.causality),
                 json_string(&r.variability),
@@ -40,7 +42,8 @@ fn rows_json(rows: &[Row]) -> String {
                 opt_string(&r.unit),
                 opt_string(&r.start),
                 json_opt(r.min),
-                json_opt(r.max)
+                json_opt(r.max),
+                r.connected.map(|c| format!(", \"connected\": {c}")).unwrap_or_default()
             )
         })
         .collect();
@@ -57,6 +60,7 @@ fn fmu_rows(fmu: &Fmu, md: &mdinfo::MdInfo) -> Vec<Row> {
         .map(|v| {
             let info = md.var(&v.name);
             Row {
+                connected: None,
                 name: v.name.clone(),
                 causality: v.causality.to_string(),
                 variability: v.variability.to_string(),
@@ -88,9 +92,15 @@ pub fn describe(path: &Path, limits: &Limits) -> Result<String> {
         let rows: Vec<Row> = network::describe_system(&system)?
             .into_iter()
             .map(|c| Row {
+                connected: Some(c.connected),
+                variability: match (c.kind, c.ty) {
+                    ("parameter" | "calculatedParameter", _) => "fixed",
+                    (_, "Real") => "continuous",
+                    _ => "discrete",
+                }
+                .to_owned(),
                 name: c.name,
                 causality: c.kind.to_owned(),
-                variability: if c.kind == "parameter" { "fixed" } else { "continuous" }.to_owned(),
                 ty: c.ty.to_owned(),
                 unit: c.unit,
                 start: c.start,

@@ -32,6 +32,7 @@ pub mod network;
 pub mod output;
 pub mod sim;
 pub mod ssp;
+pub mod types;
 pub mod units;
 
 pub use error::{Error, Result};

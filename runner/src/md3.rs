@@ -10,7 +10,7 @@
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
 
-use crate::fmu::{Causality, VarType, Variability};
+use crate::types::{Causality, VarType, Variability};
 
 /// A variable as the runner sees it.
 #[derive(Clone, Debug, PartialEq)]

@@ -1564,6 +1564,9 @@ pub struct ConnectorInfo {
     pub start: Option<String>,
     pub min: Option<f64>,
     pub max: Option<f64>,
+    /// Whether an FMU variable is behind the connector (a value set on an unconnected
+    /// parameter would be lost).
+    pub connected: bool,
 }
 
 fn value_text(v: &Value) -> String {
@@ -1659,6 +1662,7 @@ pub fn describe_system(system: &LoadedSystem) -> Result<Vec<ConnectorInfo>> {
             start,
             min,
             max,
+            connected: behind.is_some(),
         });
     }
     Ok(out)

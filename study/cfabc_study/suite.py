@@ -118,6 +118,9 @@ class Variable:
     start: str | None
     min: float | None = None
     max: float | None = None
+    #: for a system's connector: whether an FMU variable is behind it (describe's
+    #: ``connected``); always True for an FMU's own variables
+    connected: bool = True
 
 
 @dataclass(frozen=True)
@@ -241,7 +244,8 @@ def read_system(path: Path, data: bytes, runner: str | Path) -> FmuInfo:
         start = v.get("start")
         variables[v["name"]] = Variable(v["name"], v.get("causality") or "local", v.get("type") or "",
                                         v.get("unit"), None if start is None else str(start),
-                                        _float(v.get("min")), _float(v.get("max")))
+                                        _float(v.get("min")), _float(v.get("max")),
+                                        bool(v.get("connected", True)))
     components = tuple(Component(c.get("path") or c.get("name", ""), c.get("modelIdentifier", ""),
                                  c.get("fmiVersion", ""), c.get("generationTool", ""))
                        for c in doc.get("components", []))
@@ -309,23 +313,20 @@ def applicability(info: FmuInfo, sc: Scenario) -> str:
     range) and every output its metrics read that the plant lacks. Such a scenario is
     reported as not applicable: run without them it would run with wrong values.
 
-    A system's parameter connector without a start value is taken as connected to no
-    component: describe gives a connected one the start of what it feeds (a component
-    parameter always has one), and the runner accepts a connector that feeds nothing,
-    which would take the scenario's value and drop it."""
+    A system's parameter connector that feeds no FMU variable (describe's ``connected``)
+    counts as not exposed: the runner refuses a value for it, which would be lost."""
     outputs = info.by_causality("output")
     params = [n for n in sc.plant_values() if n not in info.variables
               or info.variables[n].causality not in ("parameter", "input")]
-    dangling = [n for n in sc.plant_values() if n not in params and info.kind == "ssp"
-                and info.variables[n].start is None]
+    dangling = [n for n in sc.plant_values() if n not in params and not info.variables[n].connected]
     signals = [n for n in sm.PLANT_SIGNALS if n not in outputs]
     constants = [n for n in sm.PLANT_CONSTANTS if n not in info.variables and n not in params]
     problems = []
     if params:
         problems.append(f"no parameter {', '.join(params)}")
     if dangling:
-        problems.append(f"no start value for the parameter connector{'s' if len(dangling) > 1 else ''} "
-                        f"{', '.join(dangling)}, so it feeds no component")
+        problems.append(f"the parameter connector{'s' if len(dangling) > 1 else ''} "
+                        f"{', '.join(dangling)} feed{'' if len(dangling) > 1 else 's'} no component")
     if signals:
         problems.append(f"no output {', '.join(signals)}")
     if constants:

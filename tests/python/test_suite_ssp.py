@@ -270,8 +270,8 @@ def test_describe_reads_a_folder_as_its_archive(wrappers, runner):
 
 
 def test_a_parameter_connector_that_feeds_nothing_is_not_exposed(wrappers, runner, tmp_path):
-    """cosim-run accepts a system connector connected to nothing; setting it would change
-    nothing, so the scenarios that set it are not applicable either."""
+    """A system connector connected to nothing would swallow the scenario's value (cosim-run
+    refuses to set it), so the scenarios that set it are not applicable either."""
     folder = tmp_path / "Dangling"
     write_wrapper(folder, "Dangling", "truck", PLANT, plant_connectors())
     ssd = (folder / systems.SSD).read_text()
@@ -281,8 +281,8 @@ def test_a_parameter_connector_that_feeds_nothing_is_not_exposed(wrappers, runne
     plan = suite.plan_from_args(suite_args("--plant", str(folder), "--scenarios", f"paper,{EVENT}",
                                            "--out", str(tmp_path / "out"), "--runner", str(runner)))
     assert plan.not_applicable == {EVENT: (
-        f"plant Dangling: no parameter {OMITTED[3]}; no start value for the parameter connectors "
-        f"{', '.join(OMITTED[:3])}, so it feeds no component")}
+        f"plant Dangling: no parameter {OMITTED[3]}; the parameter connectors "
+        f"{', '.join(OMITTED[:3])} feed no component")}
 
 
 def test_the_plan_snapshots_a_folder_system_as_its_zip(wrappers, runner, tmp_path):
