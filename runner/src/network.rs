@@ -155,6 +155,8 @@ struct Builder<'a> {
     /// The top node set of each side: FMU variables or the top system's connectors.
     tops: Vec<Top>,
     edges: Vec<Edge>,
+    /// Units the SSD declares on a component's connectors, by (component, variable).
+    declared_units: HashMap<(usize, String), String>,
 }
 
 #[derive(Clone, Copy)]
@@ -240,6 +242,11 @@ impl<'a> Builder<'a> {
                         path.clone(),
                     );
                     self.check_component_connectors(id, k, c)?;
+                    for conn in &c.connectors {
+                        if let Some(u) = conn.ty.unit() {
+                            self.declared_units.insert((k, conn.name.clone()), u.to_owned());
+                        }
+                    }
                     Elem::Component(k)
                 }
                 ssd::Element::System(s) => Elem::System(self.add_system(s, format!("{path}."), side, loaded)?),
@@ -319,29 +326,33 @@ impl<'a> Builder<'a> {
     ) -> Result<(Node, Flow, Option<VarType>, Option<String>)> {
         let inst = &self.systems[sys];
         let missing = |what: String| self.ssp_err(sys, format!("<Connection> (line {line}): {what}"));
-        match element {
-            None => {
-                let idx = inst
-                    .def
-                    .connectors
-                    .iter()
-                    .position(|c| c.name == connector)
-                    .ok_or_else(|| missing(format!("system '{}' has no connector '{connector}'", inst.def.name)))?;
-                let c = &inst.def.connectors[idx];
-                let flow = match c.kind {
-                    ConnKind::Input | ConnKind::Parameter => Flow::Source,
-                    ConnKind::Output | ConnKind::CalculatedParameter => Flow::Sink,
-                    ConnKind::Inout => return Err(missing(format!("inout connector '{connector}' is not supported"))),
-                };
-                Ok((
-                    Node::Conn(sys, idx),
-                    flow,
-                    conn_var_type(&c.ty),
-                    c.ty.unit().map(str::to_owned),
-                ))
+        // A system's connector: its own (seen from inside, an input feeds the connection)
+        // or a nested system's (seen from outside, an output does).
+        let system_connector = |of: usize, own: bool| {
+            let def = self.systems[of].def;
+            let idx = def
+                .connectors
+                .iter()
+                .position(|c| c.name == connector)
+                .ok_or_else(|| missing(format!("system '{}' has no connector '{connector}'", def.name)))?;
+            let c = &def.connectors[idx];
+            let feeds_inward = matches!(c.kind, ConnKind::Input | ConnKind::Parameter);
+            if c.kind == ConnKind::Inout {
+                return Err(missing(format!("inout connector '{connector}' is not supported")));
             }
+            let flow = if feeds_inward == own { Flow::Source } else { Flow::Sink };
+            Ok((
+                Node::Conn(of, idx),
+                flow,
+                conn_var_type(&c.ty),
+                c.ty.unit().map(str::to_owned),
+            ))
+        };
+        match element {
+            None => system_connector(sys, true),
             Some(e) => match inst.elements.get(e) {
                 None => Err(missing(format!("system '{}' has no element '{e}'", inst.def.name))),
+                Some(Elem::System(s)) => system_connector(*s, false),
                 Some(Elem::Component(k)) => {
                     let fmu = self.members[*k].fmu;
                     let index = fmu
@@ -367,29 +378,6 @@ impl<'a> Builder<'a> {
                     };
                     Ok((Node::Var(*k, index), flow, Some(v.ty), self.var_unit(*k, index)))
                 }
-                Some(Elem::System(s)) => {
-                    let sub = &self.systems[*s];
-                    let idx = sub
-                        .def
-                        .connectors
-                        .iter()
-                        .position(|c| c.name == connector)
-                        .ok_or_else(|| missing(format!("system '{}' has no connector '{connector}'", sub.def.name)))?;
-                    let c = &sub.def.connectors[idx];
-                    let flow = match c.kind {
-                        ConnKind::Output | ConnKind::CalculatedParameter => Flow::Source,
-                        ConnKind::Input | ConnKind::Parameter => Flow::Sink,
-                        ConnKind::Inout => {
-                            return Err(missing(format!("inout connector '{connector}' is not supported")))
-                        }
-                    };
-                    Ok((
-                        Node::Conn(*s, idx),
-                        flow,
-                        conn_var_type(&c.ty),
-                        c.ty.unit().map(str::to_owned),
-                    ))
-                }
             },
         }
     }
@@ -397,7 +385,10 @@ impl<'a> Builder<'a> {
     /// The unit of a component variable: the SSD connector's if declared, else the FMU's.
     fn var_unit(&self, k: usize, index: usize) -> Option<String> {
         let name = &self.members[k].fmu.variables()[index].name;
-        self.members[k].md.var(name).and_then(|v| v.unit.clone())
+        self.declared_units
+            .get(&(k, name.clone()))
+            .cloned()
+            .or_else(|| self.members[k].md.var(name).and_then(|v| v.unit.clone()))
     }
 
     fn find_unit(&self, sys: usize, name: &str, near: Option<usize>) -> Option<Unit> {
@@ -622,6 +613,7 @@ impl<'a> Builder<'a> {
             loaded: [None, None],
             tops: Vec::new(),
             edges: Vec::new(),
+            declared_units: HashMap::new(),
         }
     }
 
