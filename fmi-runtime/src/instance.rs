@@ -15,9 +15,11 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::PathBuf;
 
-/// The Co-Simulation states an instance can be in (`StartAndEnd` is the absence of an
-/// instance; `StepInProgress` never occurs because steps are synchronous). In FMI 3.0
-/// terms `StepComplete` is Step Mode; `StepFailed` and `StepCanceled` are FMI 2.0 only.
+/// The states an instance can be in (`StartAndEnd` is the absence of an instance;
+/// `StepInProgress` never occurs because steps are synchronous). A Co-Simulation instance
+/// steps in `StepComplete` (FMI 3.0's Step Mode; `StepFailed` and `StepCanceled` are FMI
+/// 2.0 only), a Model Exchange instance lives in `EventMode` and `ContinuousTimeMode`; the
+/// other states are common to both.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum MachineState {
     Instantiated,
@@ -28,6 +30,32 @@ pub enum MachineState {
     Terminated,
     Error,
     Fatal,
+    EventMode,
+    ContinuousTimeMode,
+}
+
+/// Which interface an instance was created for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Interface {
+    CoSimulation,
+    ModelExchange,
+}
+
+impl Interface {
+    pub fn name(self) -> &'static str {
+        match self {
+            Interface::CoSimulation => "Co-Simulation",
+            Interface::ModelExchange => "Model Exchange",
+        }
+    }
+}
+
+/// What `fmi2NewDiscreteStates` / `fmi3UpdateDiscreteStates` report: the FMU's discrete
+/// states never need another iteration, never terminate the simulation and never change
+/// the continuous states; only the next time event varies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventInfo {
+    pub next_event_time: Option<f64>,
 }
 
 use MachineState as S;
@@ -45,6 +73,8 @@ impl MachineState {
             (S::Terminated, _) => "Terminated",
             (S::Error, _) => "Error",
             (S::Fatal, _) => "Fatal",
+            (S::EventMode, _) => "Event Mode",
+            (S::ContinuousTimeMode, _) => "Continuous-Time Mode",
         }
     }
 }
@@ -52,6 +82,9 @@ impl MachineState {
 /// Which calls are legal in which state: the table of FMI 2.0 section 4.2.4, which for the
 /// states a Co-Simulation FMU without event mode, clocks or configuration mode has is also
 /// that of FMI 3.0 section 4.3 (Step Mode for StepComplete).
+/// The Model Exchange states are those of FMI 2.0 section 3.2.3 (Event Mode and
+/// Continuous-Time Mode); an instance of one interface never enters the states only the
+/// other has, so one table serves both.
 mod allowed {
     use super::S;
     pub const SET_DEBUG_LOGGING: &[S] = &[
@@ -62,11 +95,13 @@ mod allowed {
         S::StepCanceled,
         S::Terminated,
         S::Error,
+        S::EventMode,
+        S::ContinuousTimeMode,
     ];
     pub const SETUP_EXPERIMENT: &[S] = &[S::Instantiated];
     pub const ENTER_INITIALIZATION: &[S] = &[S::Instantiated];
     pub const EXIT_INITIALIZATION: &[S] = &[S::InitializationMode];
-    pub const TERMINATE: &[S] = &[S::StepComplete, S::StepFailed];
+    pub const TERMINATE: &[S] = &[S::StepComplete, S::StepFailed, S::EventMode, S::ContinuousTimeMode];
     pub const RESET: &[S] = &[
         S::Instantiated,
         S::InitializationMode,
@@ -75,6 +110,8 @@ mod allowed {
         S::StepCanceled,
         S::Terminated,
         S::Error,
+        S::EventMode,
+        S::ContinuousTimeMode,
     ];
     pub const GET: &[S] = &[
         S::InitializationMode,
@@ -83,8 +120,16 @@ mod allowed {
         S::StepCanceled,
         S::Terminated,
         S::Error,
+        S::EventMode,
+        S::ContinuousTimeMode,
     ];
-    pub const SET: &[S] = &[S::Instantiated, S::InitializationMode, S::StepComplete];
+    pub const SET: &[S] = &[
+        S::Instantiated,
+        S::InitializationMode,
+        S::StepComplete,
+        S::EventMode,
+        S::ContinuousTimeMode,
+    ];
     pub const FMU_STATE: &[S] = &[
         S::Instantiated,
         S::InitializationMode,
@@ -93,6 +138,8 @@ mod allowed {
         S::StepCanceled,
         S::Terminated,
         S::Error,
+        S::EventMode,
+        S::ContinuousTimeMode,
     ];
     pub const DIRECTIONAL_DERIVATIVE: &[S] = &[
         S::InitializationMode,
@@ -101,16 +148,50 @@ mod allowed {
         S::StepCanceled,
         S::Terminated,
         S::Error,
+        S::EventMode,
+        S::ContinuousTimeMode,
     ];
+    pub const ENTER_EVENT_MODE: &[S] = &[S::EventMode, S::ContinuousTimeMode];
+    pub const NEW_DISCRETE_STATES: &[S] = &[S::EventMode];
+    pub const ENTER_CONTINUOUS_TIME_MODE: &[S] = &[S::EventMode];
+    pub const COMPLETED_INTEGRATOR_STEP: &[S] = &[S::ContinuousTimeMode];
+    pub const SET_TIME: &[S] = &[S::EventMode, S::ContinuousTimeMode];
+    pub const SET_CONTINUOUS_STATES: &[S] = &[S::ContinuousTimeMode];
+    pub const GET_CONTINUOUS_STATES: &[S] = &[
+        S::InitializationMode,
+        S::EventMode,
+        S::ContinuousTimeMode,
+        S::Terminated,
+        S::Error,
+    ];
+    pub const GET_DERIVATIVES: &[S] = &[S::EventMode, S::ContinuousTimeMode, S::Terminated, S::Error];
+    pub const GET_NOMINALS: &[S] = &[
+        S::Instantiated,
+        S::EventMode,
+        S::ContinuousTimeMode,
+        S::Terminated,
+        S::Error,
+    ];
+    /// Where the model equations are evaluated lazily before a value is handed out; in
+    /// Terminated and Error the last values stay.
+    pub const EVALUATED: &[S] = &[S::InitializationMode, S::EventMode, S::ContinuousTimeMode];
     pub const SET_INPUT_DERIVATIVES: &[S] = &[S::Instantiated, S::InitializationMode, S::StepComplete];
     pub const GET_OUTPUT_DERIVATIVES: &[S] =
         &[S::StepComplete, S::StepFailed, S::StepCanceled, S::Terminated, S::Error];
     pub const DO_STEP: &[S] = &[S::StepComplete];
-    /// The states a saved FMU state can carry: those this runtime ever enters.
-    pub const RESTORABLE: &[S] = &[
+    /// The states a saved FMU state can carry: those this runtime ever enters, per interface.
+    pub const RESTORABLE_CS: &[S] = &[
         S::Instantiated,
         S::InitializationMode,
         S::StepComplete,
+        S::Terminated,
+        S::Error,
+    ];
+    pub const RESTORABLE_ME: &[S] = &[
+        S::Instantiated,
+        S::InitializationMode,
+        S::EventMode,
+        S::ContinuousTimeMode,
         S::Terminated,
         S::Error,
     ];
@@ -128,6 +209,12 @@ pub use model_description::TIME_VALUE_REFERENCE;
 
 pub struct Instance<M: FmuModel> {
     api: Api,
+    interface: Interface,
+    /// Positions of the continuous states in the table (Model Exchange), state-vector order.
+    states: Vec<(usize, usize)>,
+    /// Whether the model's outputs and derivatives are those of the current time, states and
+    /// inputs (Model Exchange evaluates lazily).
+    evaluated: bool,
     name: String,
     guid: String,
     logger: Logger,
@@ -181,7 +268,40 @@ impl<M: FmuModel> Instance<M> {
         resource_location: Option<&str>,
         logger: Logger,
     ) -> Result<Self, String> {
-        let f = Call::Instantiate.name(api);
+        Self::with_interface(
+            api,
+            Interface::CoSimulation,
+            expected,
+            name,
+            token,
+            resource_location,
+            logger,
+        )
+    }
+
+    /// [`Instance::with_expected_token`] for the interface given; Model Exchange is refused
+    /// unless the model offers it.
+    pub fn with_interface(
+        api: Api,
+        interface: Interface,
+        expected: Option<&str>,
+        name: &str,
+        token: &str,
+        resource_location: Option<&str>,
+        logger: Logger,
+    ) -> Result<Self, String> {
+        let f = match (api, interface) {
+            (Api::Fmi3, Interface::ModelExchange) => "fmi3InstantiateModelExchange",
+            _ => Call::Instantiate.name(api),
+        };
+        if interface == Interface::ModelExchange && !M::MODEL_EXCHANGE {
+            let message = format!(
+                "{f}: {} is a Co-Simulation FMU only; it does not implement Model Exchange",
+                M::MODEL_IDENTIFIER
+            );
+            logger.status(Status::Error, &message);
+            return Err(message);
+        }
         let what = api.token_name();
         let expected = match expected {
             Some(expected) => expected.to_string(),
@@ -207,8 +327,12 @@ impl<M: FmuModel> Instance<M> {
             return Err(message);
         }
         let resource_dir = resource_location.and_then(resource_path);
+        let states = table.states();
         let instance = Instance {
             api,
+            interface,
+            states,
+            evaluated: false,
             name: name.to_string(),
             guid: expected,
             logger,
@@ -229,8 +353,9 @@ impl<M: FmuModel> Instance<M> {
             None => "no resource directory".to_string(),
         };
         instance.logger.event(&format!(
-            "{f}: {} {} `{}` ({what} {}), {resources}",
+            "{f}: {} {} {} `{}` ({what} {}), {resources}",
             api.version(),
+            interface.name(),
             M::MODEL_IDENTIFIER,
             instance.name,
             instance.guid,
@@ -254,6 +379,15 @@ impl<M: FmuModel> Instance<M> {
 
     pub fn api(&self) -> Api {
         self.api
+    }
+
+    pub fn interface(&self) -> Interface {
+        self.interface
+    }
+
+    /// The number of continuous states (0 without Model Exchange).
+    pub fn state_count(&self) -> usize {
+        self.states.len()
     }
 
     fn call(&self, call: Call) -> &'static str {
@@ -421,7 +555,16 @@ impl<M: FmuModel> Instance<M> {
         self.model
             .exit_initialization(self.start_time)
             .map_err(|e| model_error(f, self.time, e))?;
-        self.state = S::StepComplete;
+        self.evaluated = false;
+        if self.interface == Interface::ModelExchange {
+            // Initialization ends in Event Mode at the start time: the first event.
+            self.model
+                .event_update(self.time)
+                .map_err(|e| model_error(f, self.time, e))?;
+            self.state = S::EventMode;
+        } else {
+            self.state = S::StepComplete;
+        }
         self.refresh_error = None;
         self.logger
             .event(&format!("{f}: initialized at t = {}", Num(self.time)));
@@ -440,6 +583,7 @@ impl<M: FmuModel> Instance<M> {
         self.require(self.call(Call::Reset), allowed::RESET)?;
         self.model = M::new();
         self.state = S::Instantiated;
+        self.evaluated = false;
         self.time = 0.0;
         self.start_time = 0.0;
         self.stop_time = None;
@@ -461,9 +605,12 @@ impl<M: FmuModel> Instance<M> {
 
     /// `fmi2GetReal`, `fmi2GetInteger`, `fmi2GetBoolean` and their FMI 3.0 counterparts:
     /// one loop for all value types.
-    pub fn get<T: ValueType>(&self, vrs: &[u32], values: &mut [T]) -> Result<Status, FmiError> {
+    pub fn get<T: ValueType>(&mut self, vrs: &[u32], values: &mut [T]) -> Result<Status, FmiError> {
         let function = self.call(T::GET);
         self.require(function, allowed::GET)?;
+        if let Some(discard) = self.ensure_evaluated(function)? {
+            return Ok(discard);
+        }
         for (vr, out) in vrs.iter().zip(values.iter_mut()) {
             if let Some(time) = self.independent_variable::<T>(*vr) {
                 *out = time;
@@ -504,6 +651,17 @@ impl<M: FmuModel> Instance<M> {
             }
             let v = self.variable(function, T::KIND, *vr)?;
             self.check_settable(function, v)?;
+            if self.state == S::ContinuousTimeMode
+                && !(v.causality == Causality::Input && v.variability == model_description::Variability::Continuous)
+            {
+                return Err(FmiError::NotSettable {
+                    function,
+                    name: v.name.clone(),
+                    causality: v.causality.as_str(),
+                    variability: v.variability.as_str(),
+                    when: "in Continuous-Time Mode (only continuous inputs can)",
+                });
+            }
             if let Some(x) = value.as_real() {
                 if !x.is_finite() {
                     return Err(FmiError::NonFinite {
@@ -522,6 +680,9 @@ impl<M: FmuModel> Instance<M> {
         }
         if self.state == S::InitializationMode && !vrs.is_empty() {
             self.refresh();
+        }
+        if !vrs.is_empty() {
+            self.evaluated = false;
         }
         Ok(Status::Ok)
     }
@@ -648,6 +809,7 @@ impl<M: FmuModel> Instance<M> {
         let saved = self.saved_state(f, address)?.clone();
         self.model = saved.model;
         self.state = saved.machine_state;
+        self.evaluated = false;
         self.time = saved.time;
         self.start_time = saved.start_time;
         self.stop_time = saved.stop_time;
@@ -684,12 +846,17 @@ impl<M: FmuModel> Instance<M> {
             .map_err(|message| FmiError::State { function: f, message })?;
         // Only states this runtime can be in, with finite clocks: anything else is a
         // corrupt buffer, and restoring it could leave an instance nothing can recover.
-        if !allowed::RESTORABLE.contains(&state.machine_state) {
+        let restorable = match self.interface {
+            Interface::CoSimulation => allowed::RESTORABLE_CS,
+            Interface::ModelExchange => allowed::RESTORABLE_ME,
+        };
+        if !restorable.contains(&state.machine_state) {
             return Err(FmiError::State {
                 function: f,
                 message: format!(
-                    "the state carries machine state {}, which no saved state can have",
-                    state.machine_state.name(self.api)
+                    "the state carries machine state {}, which no saved state of a {} instance can have",
+                    state.machine_state.name(self.api),
+                    self.interface.name()
                 ),
             });
         }
@@ -720,6 +887,7 @@ impl<M: FmuModel> Instance<M> {
 
     pub fn do_step(&mut self, current_point: f64, h: f64) -> Result<Status, FmiError> {
         let f = self.call(Call::DoStep);
+        self.require_interface(f, Interface::CoSimulation)?;
         self.require(f, allowed::DO_STEP)?;
         if !(h.is_finite() && h > 0.0) {
             return Err(FmiError::InvalidArgument {
@@ -805,6 +973,168 @@ impl<M: FmuModel> Instance<M> {
 
     pub fn last_successful_time(&self) -> f64 {
         self.last_successful_time
+    }
+
+    /// A function of one interface called on an instance of the other.
+    fn require_interface(&self, function: &'static str, interface: Interface) -> Result<(), FmiError> {
+        if self.interface == interface {
+            return Ok(());
+        }
+        Err(FmiError::InvalidArgument {
+            function,
+            message: format!(
+                "a {} function, but this instance was instantiated for {}",
+                interface.name(),
+                self.interface.name()
+            ),
+        })
+    }
+
+    fn require_me(&self, function: &'static str, states: &[MachineState]) -> Result<(), FmiError> {
+        self.require_interface(function, Interface::ModelExchange)?;
+        self.require(function, states)
+    }
+
+    /// Model Exchange: evaluates the model equations if anything changed since they were
+    /// last evaluated. A model error is a Discard (a solver's trial point outside the
+    /// model's domain: a smaller step may recover); the values of the last evaluation stay.
+    fn ensure_evaluated(&mut self, function: &'static str) -> Result<Option<Status>, FmiError> {
+        if self.interface != Interface::ModelExchange || self.evaluated || !allowed::EVALUATED.contains(&self.state) {
+            return Ok(None);
+        }
+        match self.model.evaluate(self.time) {
+            Ok(()) => {
+                self.evaluated = true;
+                Ok(None)
+            }
+            Err(e) => {
+                self.logger
+                    .status(Status::Discard, &format!("{function} at t = {}: {e}", Num(self.time)));
+                Ok(Some(Status::Discard))
+            }
+        }
+    }
+
+    fn check_state_count(&self, function: &'static str, argument: &'static str, n: usize) -> Result<(), FmiError> {
+        if n == self.states.len() {
+            return Ok(());
+        }
+        Err(FmiError::InvalidArgument {
+            function,
+            message: format!(
+                "{argument} = {n}, but {} has {} continuous states",
+                M::MODEL_IDENTIFIER,
+                self.states.len()
+            ),
+        })
+    }
+
+    pub fn set_time(&mut self, function: &'static str, time: f64) -> Result<Status, FmiError> {
+        self.require_me(function, allowed::SET_TIME)?;
+        if !time.is_finite() {
+            return Err(FmiError::InvalidArgument {
+                function,
+                message: format!("time = {} is not finite", Num(time)),
+            });
+        }
+        if time != self.time {
+            self.time = time;
+            self.evaluated = false;
+        }
+        Ok(Status::Ok)
+    }
+
+    pub fn set_continuous_states(&mut self, function: &'static str, x: &[f64]) -> Result<Status, FmiError> {
+        self.require_me(function, allowed::SET_CONTINUOUS_STATES)?;
+        self.check_state_count(function, "nx", x.len())?;
+        if let Some(k) = x.iter().position(|v| !v.is_finite()) {
+            return Err(FmiError::NonFinite {
+                function,
+                name: self.table.variables[self.states[k].0].name.clone(),
+                value: x[k],
+            });
+        }
+        self.model.set_continuous_states(x);
+        self.evaluated = false;
+        Ok(Status::Ok)
+    }
+
+    pub fn get_continuous_states(&self, function: &'static str, x: &mut [f64]) -> Result<Status, FmiError> {
+        self.require_me(function, allowed::GET_CONTINUOUS_STATES)?;
+        self.check_state_count(function, "nx", x.len())?;
+        self.model.continuous_states(x);
+        Ok(Status::Ok)
+    }
+
+    pub fn get_nominals(&self, function: &'static str, x: &mut [f64]) -> Result<Status, FmiError> {
+        self.require_me(function, allowed::GET_NOMINALS)?;
+        self.check_state_count(function, "nx", x.len())?;
+        self.model.nominals_of_continuous_states(x);
+        Ok(Status::Ok)
+    }
+
+    pub fn get_derivatives(&mut self, function: &'static str, dx: &mut [f64]) -> Result<Status, FmiError> {
+        self.require_me(function, allowed::GET_DERIVATIVES)?;
+        self.check_state_count(function, "nx", dx.len())?;
+        if let Some(discard) = self.ensure_evaluated(function)? {
+            return Ok(discard);
+        }
+        self.model.derivatives(dx);
+        Ok(Status::Ok)
+    }
+
+    /// FMI 3.0: the number of continuous states, or with `states` false of event indicators (none).
+    pub fn number_of(&self, function: &'static str, states: bool) -> Result<usize, FmiError> {
+        self.require_interface(function, Interface::ModelExchange)?;
+        Ok(if states { self.states.len() } else { 0 })
+    }
+
+    /// The FMU has no event indicators: only `ni` = 0 is right.
+    pub fn get_event_indicators(&self, function: &'static str, n: usize) -> Result<Status, FmiError> {
+        self.require_me(function, allowed::GET_CONTINUOUS_STATES)?;
+        if n != 0 {
+            return Err(FmiError::InvalidArgument {
+                function,
+                message: format!("ni = {n}, but {} has no event indicators", M::MODEL_IDENTIFIER),
+            });
+        }
+        Ok(Status::Ok)
+    }
+
+    pub fn enter_event_mode(&mut self, function: &'static str) -> Result<Status, FmiError> {
+        self.require_me(function, allowed::ENTER_EVENT_MODE)?;
+        self.state = S::EventMode;
+        Ok(Status::Ok)
+    }
+
+    /// One event iteration at the current time. The discrete states never need a second.
+    pub fn new_discrete_states(&mut self, function: &'static str) -> Result<(Status, EventInfo), FmiError> {
+        self.require_me(function, allowed::NEW_DISCRETE_STATES)?;
+        let next = self.model.event_update(self.time).map_err(|e| {
+            self.state = S::Error;
+            model_error(function, self.time, e)
+        })?;
+        self.evaluated = false;
+        if self.logger.is_enabled(Category::Events) {
+            let next_text = next.map_or("none".to_string(), |t| Num(t).to_string());
+            self.logger.event(&format!(
+                "{function}: event at t = {}, next time event {next_text}",
+                Num(self.time)
+            ));
+        }
+        Ok((Status::Ok, EventInfo { next_event_time: next }))
+    }
+
+    pub fn enter_continuous_time_mode(&mut self, function: &'static str) -> Result<Status, FmiError> {
+        self.require_me(function, allowed::ENTER_CONTINUOUS_TIME_MODE)?;
+        self.state = S::ContinuousTimeMode;
+        Ok(Status::Ok)
+    }
+
+    /// No step event and no termination: (enterEventMode, terminateSimulation) are false.
+    pub fn completed_integrator_step(&mut self, function: &'static str) -> Result<(Status, bool, bool), FmiError> {
+        self.require_me(function, allowed::COMPLETED_INTEGRATOR_STEP)?;
+        Ok((Status::Ok, false, false))
     }
 
     pub fn get_status(&self, kind: u32) -> Result<(Status, Status), FmiError> {

@@ -23,7 +23,7 @@ pub mod types;
 
 pub use api::{Api, Call, Num};
 pub use error::FmiError;
-pub use instance::{Instance, MachineState, TIME_VALUE_REFERENCE};
+pub use instance::{EventInfo, Instance, Interface, MachineState, TIME_VALUE_REFERENCE};
 pub use logging::{Category, Logger};
 pub use model_description;
 pub use resource::resource_path;
@@ -88,6 +88,45 @@ pub trait FmuModel: Clone + Serialize + DeserializeOwned + Send + 'static {
     /// must be unchanged (transactional), so that nothing is lost.
     fn do_step(&mut self, time: f64, h: f64) -> Result<(), Self::Error>;
 
+    /// Whether the FMU offers Model Exchange beside Co-Simulation. Such a model declares its
+    /// continuous states in its table, each by a `der()` variable built with
+    /// [`Builder::derivative_of`] (their order is the order of the state vector), and
+    /// implements the functions below; the runtime checks sizes, finiteness and the state
+    /// machine before calling them.
+    const MODEL_EXCHANGE: bool = false;
+
+    /// Whether the FMI 3.0 description offers the Model Exchange of
+    /// [`FmuModel::MODEL_EXCHANGE`] too.
+    const MODEL_EXCHANGE_FMI3: bool = false;
+
+    /// Model Exchange: the continuous states, `x.len()` of them, in state-vector order.
+    fn continuous_states(&self, _x: &mut [f64]) {}
+
+    /// Model Exchange: sets the continuous states (finite, as many as the table declares).
+    fn set_continuous_states(&mut self, _x: &[f64]) {}
+
+    /// Model Exchange: a typical magnitude of each state, for the solver's error weights.
+    fn nominals_of_continuous_states(&self, nominals: &mut [f64]) {
+        nominals.fill(1.0);
+    }
+
+    /// Model Exchange: makes the outputs and the derivatives those of `time`, the continuous
+    /// states and the inputs now set. The runtime calls it lazily, before the first Get
+    /// after something changed. On error the values of the last evaluation stay.
+    fn evaluate(&mut self, _time: f64) -> Result<(), Self::Error> {
+        Ok(())
+    }
+
+    /// Model Exchange: the state derivatives of the last [`FmuModel::evaluate`].
+    fn derivatives(&self, _dx: &mut [f64]) {}
+
+    /// Model Exchange: an event at `time` (every event, and the end of initialization):
+    /// updates what changes only at events and returns the next time event, if any. A
+    /// model whose discrete states never need another iteration returns after one call.
+    fn event_update(&mut self, _time: f64) -> Result<Option<f64>, Self::Error> {
+        Ok(None)
+    }
+
     /// Called on a model decoded from a serialized FMU state before it is accepted: the
     /// bytes are well framed but may be corrupt, so check them and rebuild whatever is
     /// derived from parameters instead of trusting it. An error refuses the state.
@@ -108,6 +147,10 @@ pub fn describe<M: FmuModel>() -> ModelDescription {
         version: env!("CARGO_PKG_VERSION").to_string(),
         generation_tool: concat!("fmi-runtime ", env!("CARGO_PKG_VERSION")).to_string(),
         capabilities: CoSimulationCapabilities::default(),
+        model_exchange: M::MODEL_EXCHANGE.then(|| model_description::ModelExchangeCapabilities {
+            in_fmi3: M::MODEL_EXCHANGE_FMI3,
+            ..Default::default()
+        }),
         default_experiment: M::DEFAULT_EXPERIMENT,
         variables: {
             let mut variables: Vec<_> = table
@@ -115,6 +158,16 @@ pub fn describe<M: FmuModel>() -> ModelDescription {
                 .iter()
                 .map(|v| v.to_scalar_variable(&defaults))
                 .collect();
+            // In Initialization Mode the knowns are the inputs and the exact variables; the
+            // continuous states an unknown depends on later are unknowns there.
+            let inputs: std::collections::HashSet<String> = variables
+                .iter()
+                .filter(|v| v.causality == model_description::Causality::Input)
+                .map(|v| v.name.clone())
+                .collect();
+            for v in &mut variables {
+                v.initial_dependencies.retain(|d| inputs.contains(d));
+            }
             if M::INITIAL_VALUES_DEPEND_ON_PARAMETERS {
                 // Cautious: every exact parameter, since the model does not declare which.
                 let parameters: Vec<String> = variables

@@ -31,6 +31,10 @@ pub fn check<M: FmuModel>() -> Vec<String> {
     if identifier.as_deref() != Some(M::MODEL_IDENTIFIER) {
         problems.push(format!("CoSimulation modelIdentifier {identifier:?}"));
     }
+    let me_identifier = parsed.model_exchange.as_ref().map(|me| me.model_identifier.clone());
+    if me_identifier.as_deref() != M::MODEL_EXCHANGE.then_some(M::MODEL_IDENTIFIER) {
+        problems.push(format!("ModelExchange modelIdentifier {me_identifier:?}"));
+    }
     let variables = &parsed.model_variables.variables;
     if variables.len() != md.variables.len() {
         problems.push(format!(
@@ -168,8 +172,13 @@ fn compare_header(md: &ModelDescription, parsed: &Fmi3ModelDescription, problems
         parsed.variable_naming_convention.as_deref() == Some("structured"),
     );
     expect(
-        "interfaces (Co-Simulation only)",
-        parsed.model_exchange.is_none() && parsed.scheduled_execution.is_none(),
+        "interfaces (Co-Simulation, and Model Exchange if the model has continuous states)",
+        parsed.model_exchange.as_ref().map(|me| me.model_identifier.as_str())
+            == md
+                .model_exchange
+                .filter(|me| me.in_fmi3)
+                .map(|_| md.model_identifier.as_str())
+            && parsed.scheduled_execution.is_none(),
     );
     expect("TypeDefinitions (none)", parsed.type_definitions.is_none());
     match &parsed.co_simulation {
@@ -387,6 +396,24 @@ fn references(md: &ModelDescription, names: &[String]) -> Vec<u32> {
 
 fn compare_structure(md: &ModelDescription, parsed: &Fmi3ModelDescription, problems: &mut Vec<String>) {
     let structure = &parsed.model_structure;
+    // The kind of each reference of `deps` as the table gives it (the most general one for
+    // a known named twice), in the order of `references`.
+    let kinds_of = |v: &ScalarVariable, deps: &[String], initial: bool| -> Vec<String> {
+        references(md, deps)
+            .into_iter()
+            .map(|r| {
+                let kind = v
+                    .dependencies
+                    .iter()
+                    .zip(&v.dependency_kinds)
+                    .filter(|(d, _)| !initial && md.variable(d).map(|x| x.value_reference) == Some(r))
+                    .map(|(_, k)| *k)
+                    .max()
+                    .unwrap_or(model_description::DependencyKind::Dependent);
+                kind.as_str().to_string()
+            })
+            .collect()
+    };
     let compare = |kind: &str,
                    expected: Vec<(&ScalarVariable, &[String])>,
                    read: Vec<&fmi3::Fmi3Unknown>,
@@ -408,11 +435,12 @@ fn compare_structure(md: &ModelDescription, parsed: &Fmi3ModelDescription, probl
                 Some(list) if list.0 == expected_refs => {}
                 other => problems.push(format!("{kind} {}: dependencies {other:?}", v.name)),
             }
+            let expected_kinds = kinds_of(v, deps, kind == "InitialUnknown");
             let kinds_ok = match &unknown.dependencies_kind {
                 None => expected_refs.is_empty(),
                 Some(kinds) => {
-                    kinds.0.len() == expected_refs.len()
-                        && kinds.0.iter().all(|k| *k == fmi3::DependenciesKind::Dependent)
+                    let read: Vec<String> = kinds.0.iter().map(|k| format!("{k:?}").to_lowercase()).collect();
+                    read == expected_kinds
                 }
             };
             if !kinds_ok {
@@ -430,15 +458,31 @@ fn compare_structure(md: &ModelDescription, parsed: &Fmi3ModelDescription, probl
         .map(|v| (v, v.dependencies.as_slice()))
         .collect();
     compare("Output", outputs, structure.outputs().collect(), problems);
-    // The FMI 3.0 rule, independently of the writer: outputs that are not exact, and
-    // calculated parameters.
+    let derivatives = md
+        .variables
+        .iter()
+        .filter(|v| v.derivative.is_some())
+        .map(|v| (v, v.dependencies.as_slice()))
+        .collect();
+    compare(
+        "ContinuousStateDerivative",
+        derivatives,
+        structure.continuous_state_derivatives().collect(),
+        problems,
+    );
+    // The FMI 3.0 rule, independently of the writer: outputs that are not exact,
+    // calculated parameters, and continuous states and their derivatives that are not exact.
+    let is_state = |name: &str| md.variables.iter().any(|v| v.derivative.as_deref() == Some(name));
     let initial_unknowns = md
         .variables
         .iter()
-        .filter(|v| match v.causality {
-            Causality::Output => effective_initial(v) != Some(Initial::Exact),
-            Causality::CalculatedParameter => true,
-            _ => false,
+        .filter(|v| {
+            let not_exact = effective_initial(v) != Some(Initial::Exact);
+            match v.causality {
+                Causality::Output => not_exact,
+                Causality::CalculatedParameter => true,
+                _ => not_exact && (v.derivative.is_some() || is_state(&v.name)),
+            }
         })
         .map(|v| (v, v.initial_dependencies.as_slice()))
         .collect();
@@ -448,13 +492,9 @@ fn compare_structure(md: &ModelDescription, parsed: &Fmi3ModelDescription, probl
         structure.initial_unknowns().collect(),
         problems,
     );
-    let others = structure.continuous_state_derivatives().count()
-        + structure.clocked_states().count()
-        + structure.event_indicators().count();
+    let others = structure.clocked_states().count() + structure.event_indicators().count();
     if others > 0 {
-        problems.push(format!(
-            "{others} derivatives, clocked states or event indicators in ModelStructure"
-        ));
+        problems.push(format!("{others} clocked states or event indicators in ModelStructure"));
     }
 }
 

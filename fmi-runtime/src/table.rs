@@ -5,7 +5,7 @@
 
 use crate::api::{Api, Call};
 use crate::FmuModel;
-use model_description::{Causality, Initial, ScalarVariable, Variability, VariableType};
+use model_description::{Causality, DependencyKind, Initial, ScalarVariable, Variability, VariableType};
 
 pub type Getter<M, T> = Box<dyn Fn(&M) -> T + Send + Sync>;
 pub type Setter<M, T> = Box<dyn Fn(&mut M, T) + Send + Sync>;
@@ -62,6 +62,10 @@ pub struct Variable<M> {
     pub max: Option<f64>,
     pub access: Access<M>,
     pub dependencies: Vec<String>,
+    /// The kind of each of `dependencies`; empty: `dependent` for all.
+    pub dependency_kinds: Vec<DependencyKind>,
+    /// For a state derivative `der(x)`: the name of the continuous state `x`.
+    pub derivative_of: Option<String>,
 }
 
 /// The value types a variable can have: how each is wrapped into an [`Access`], found in
@@ -190,6 +194,8 @@ fn builder<M: 'static, T: ValueType>(
                 set: None,
             },
             dependencies: Vec::new(),
+            dependency_kinds: Vec::new(),
+            derivative_of: None,
         },
         get,
         set: None,
@@ -260,6 +266,24 @@ impl<M, T: ValueType> Builder<M, T> {
 
     pub fn depends_on(mut self, inputs: &[&str]) -> Self {
         self.variable.dependencies = inputs.iter().map(|s| s.to_string()).collect();
+        self.variable.dependency_kinds.clear();
+        self
+    }
+
+    /// The knowns (inputs, and with Model Exchange continuous states) this output or state
+    /// derivative depends on at the same instant, each with its kind.
+    pub fn depends_with(mut self, knowns: impl IntoIterator<Item = (String, DependencyKind)>) -> Self {
+        let (names, kinds) = knowns.into_iter().unzip();
+        self.variable.dependencies = names;
+        self.variable.dependency_kinds = kinds;
+        self
+    }
+
+    /// The derivative `der(state)` of a continuous state (Model Exchange): a local
+    /// continuous Real whose getter reads the derivative the model last computed. The
+    /// order of these variables in the table is the order of the state vector.
+    pub fn derivative_of(mut self, state: impl Into<String>) -> Self {
+        self.variable.derivative_of = Some(state.into());
         self
     }
 
@@ -368,6 +392,9 @@ impl<M> Variable<M> {
             initial: self.initial,
             value_type,
             dependencies: self.dependencies.clone(),
+            dependency_kinds: self.dependency_kinds.clone(),
+            derivative: self.derivative_of.clone(),
+            // Restricted to the knowns of Initialization Mode by `describe`.
             initial_dependencies: self.dependencies.clone(),
         }
     }
@@ -473,6 +500,19 @@ impl<M: FmuModel> Table<M> {
             boolean: of_kind(ValueKind::Boolean),
             variables,
         }
+    }
+
+    /// The continuous states as (state, derivative) positions in the table, in the order
+    /// of the state vector (that of the derivatives). Empty without Model Exchange.
+    pub fn states(&self) -> Vec<(usize, usize)> {
+        self.variables
+            .iter()
+            .enumerate()
+            .filter_map(|(d, v)| {
+                let state = v.derivative_of.as_deref()?;
+                self.variables.iter().position(|x| x.name == state).map(|x| (x, d))
+            })
+            .collect()
     }
 
     pub fn lookup(&self, kind: ValueKind, vr: u32) -> Option<&Variable<M>> {

@@ -107,7 +107,7 @@ fn initialized() -> Instance<Toy> {
     i
 }
 
-fn x_of(i: &Instance<Toy>) -> f64 {
+fn x_of(i: &mut Instance<Toy>) -> f64 {
     let mut out = [0.0];
     i.get(&[2], &mut out).unwrap();
     out[0]
@@ -209,7 +209,7 @@ fn step_sizes_and_communication_points_are_checked() {
         i.do_step(t, 0.1).unwrap();
         t += 0.1;
     }
-    assert!((x_of(&i) - 1.0).abs() < 1e-12);
+    assert!((x_of(&mut i) - 1.0).abs() < 1e-12);
     assert_eq!(i.state(), MachineState::StepComplete);
 }
 
@@ -232,11 +232,15 @@ fn a_failing_step_loses_nothing_and_reset_recovers() {
     let err = i.do_step(0.5, 0.5).unwrap_err();
     assert!(err.to_string().contains("diverged"), "{err}");
     assert_eq!(i.state(), MachineState::Error);
-    assert_eq!(x_of(&i), 0.5, "the state before the failed step is kept and readable");
+    assert_eq!(
+        x_of(&mut i),
+        0.5,
+        "the state before the failed step is kept and readable"
+    );
     i.reset().unwrap();
     assert_eq!(i.state(), MachineState::Instantiated);
     i.enter_initialization_mode().unwrap();
-    assert_eq!(x_of(&i), 0.0);
+    assert_eq!(x_of(&mut i), 0.0);
 }
 
 #[test]
@@ -246,11 +250,11 @@ fn fmu_states_restore_exactly_and_foreign_ones_are_refused() {
     i.do_step(0.0, 0.1).unwrap();
     let saved = i.get_fmu_state(0).unwrap();
     i.do_step(0.1, 0.1).unwrap();
-    let after_one = x_of(&i);
+    let after_one = x_of(&mut i);
     i.set_fmu_state(saved).unwrap();
     assert_eq!(i.time(), 0.1);
     i.do_step(0.1, 0.1).unwrap();
-    assert_eq!(x_of(&i).to_bits(), after_one.to_bits());
+    assert_eq!(x_of(&mut i).to_bits(), after_one.to_bits());
 
     // Overwriting in place keeps the handle.
     assert_eq!(i.get_fmu_state(saved).unwrap(), saved);
@@ -264,7 +268,7 @@ fn fmu_states_restore_exactly_and_foreign_ones_are_refused() {
     let restored = other.deserialize_fmu_state(&bytes, 0).unwrap();
     other.set_fmu_state(restored).unwrap();
     assert_eq!(other.state(), MachineState::StepComplete);
-    assert_eq!(x_of(&other).to_bits(), after_one.to_bits());
+    assert_eq!(x_of(&mut other).to_bits(), after_one.to_bits());
 
     let mut corrupt = bytes.clone();
     corrupt[0] ^= 0xff;

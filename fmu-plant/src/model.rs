@@ -1,13 +1,17 @@
 //! The variable table of `HeavyVehicle7Dof` and the glue between the runtime and the
 //! plant; neither physics nor FMI rules live here. Compiled by the library and by build.rs.
 
-use fmi_runtime::model_description::{DefaultExperiment, Terminal};
+use fmi_runtime::model_description::{DefaultExperiment, DependencyKind, Terminal};
 use fmi_runtime::{integer, real, FmuModel, Variables};
 use serde::{Deserialize, Serialize};
-use vehicle_model::{names, Plant, PlantError, PlantOutputs, PlantParams, ProfileSide, RoadPoint, RoadSource};
+use vehicle_model::{
+    names, ContinuousCache, Plant, PlantError, PlantOutputs, PlantParams, ProfileSide, RoadPoint, RoadSource,
+};
 
 /// The FMU's model object: the parameters the master sets, the running plant, the
-/// inputs held over the next step and the outputs of the last one.
+/// inputs held over the next step and the outputs of the last one. With Model Exchange
+/// the plant's state is the solver's, and the outputs and derivatives are those of the
+/// last evaluation.
 #[derive(Clone, Serialize, Deserialize)]
 pub struct PlantFmu {
     params: PlantParams,
@@ -15,6 +19,105 @@ pub struct PlantFmu {
     forces: [f64; 4],
     road_input: [RoadPoint; 4],
     outputs: PlantOutputs,
+    /// The state derivatives at the time of `outputs` (the `der()` variables).
+    derivatives: [f64; 14],
+    /// Model Exchange: the time of the last event (or the start), which decides the side
+    /// of a road kink or of the load step a time exactly on it belongs to.
+    event_time: f64,
+    /// Model Exchange: the road as a function of time; rebuilt when missing.
+    #[serde(skip)]
+    continuous: ContinuousCache,
+}
+
+/// The number of continuous states: heave, pitch, roll and four wheel heights, and their rates.
+pub const STATES: usize = 14;
+
+/// Position of a state of [`Plant::state`] in the rate half: `k + 7` is the rate of `k`.
+const RATES: usize = 7;
+
+/// The knowns (states) the deflection of station `i` is a linear function of, or, with
+/// `rates`, its rate: body heave (factor 1), pitch (-lx), roll (ly) and wheel (-1).
+fn station_kinematics(i: usize, rates: bool) -> Vec<(String, DependencyKind)> {
+    let k0 = if rates { RATES } else { 0 };
+    vec![
+        (names::state(k0), DependencyKind::Constant),
+        (names::state(k0 + 1), DependencyKind::Fixed),
+        (names::state(k0 + 2), DependencyKind::Fixed),
+        (names::state(k0 + 3 + i), DependencyKind::Constant),
+    ]
+}
+
+/// The knowns of the passive force of station `i`: its deflection and rate, nonlinearly.
+fn suspension_force_knowns(i: usize) -> Vec<(String, DependencyKind)> {
+    station_kinematics(i, false)
+        .into_iter()
+        .chain(station_kinematics(i, true))
+        .map(|(name, _)| (name, DependencyKind::Dependent))
+        .collect()
+}
+
+/// The union of lists of knowns, each keeping its most general kind, in first-seen order.
+fn union(lists: impl IntoIterator<Item = Vec<(String, DependencyKind)>>) -> Vec<(String, DependencyKind)> {
+    let mut out: Vec<(String, DependencyKind)> = Vec::new();
+    for (name, kind) in lists.into_iter().flatten() {
+        match out.iter_mut().find(|(n, _)| *n == name) {
+            Some(entry) => entry.1 = entry.1.max(kind),
+            None => out.push((name, kind)),
+        }
+    }
+    out
+}
+
+/// The knowns of the body acceleration of channel `rate` (7 heave, 8 pitch, 9 roll): every
+/// suspension force, and the actuator forces through 1/m, 1/Iy or 1/Ix, which change at
+/// the load step.
+fn body_acceleration_knowns() -> Vec<(String, DependencyKind)> {
+    union(
+        (0..STATIONS).map(suspension_force_knowns).chain([(0..STATIONS)
+            .map(|i| (names::actuator_force(i), DependencyKind::Discrete))
+            .collect()]),
+    )
+}
+
+/// The knowns of the wheel acceleration of station `i`: its suspension force, its tyre
+/// (wheel and, with road.source = 1, road inputs) and its actuator through 1/mu.
+fn wheel_acceleration_knowns(i: usize) -> Vec<(String, DependencyKind)> {
+    union([
+        suspension_force_knowns(i),
+        tyre_force_knowns(i),
+        vec![(names::actuator_force(i), DependencyKind::Fixed)],
+    ])
+}
+
+/// The knowns of the tyre force of station `i`: wheel height and rate (-kw, -cw) and the
+/// external road under it (kw, cw; zero unless road.source = 1, which is fixed).
+fn tyre_force_knowns(i: usize) -> Vec<(String, DependencyKind)> {
+    vec![
+        (names::state(3 + i), DependencyKind::Fixed),
+        (names::state(RATES + 3 + i), DependencyKind::Fixed),
+        (names::road_input_z(i), DependencyKind::Fixed),
+        (names::road_input_vz(i), DependencyKind::Fixed),
+    ]
+}
+
+/// The knowns of the derivative of state `k`: a position's is its rate, a rate's the
+/// acceleration of its body channel or wheel.
+fn derivative_knowns(k: usize) -> Vec<(String, DependencyKind)> {
+    match k {
+        0..RATES => vec![(names::state(k + RATES), DependencyKind::Constant)],
+        7..=9 => body_acceleration_knowns(),
+        _ => wheel_acceleration_knowns(k - RATES - 3),
+    }
+}
+
+/// The unit of state `k` and of its derivative.
+fn state_units(k: usize) -> (&'static str, &'static str) {
+    match k {
+        0 | 3..=6 => ("m", "m/s"),
+        1 | 2 => ("rad", "rad/s"),
+        7 | 10..=13 => ("m/s", "m/s2"),
+        _ => ("rad/s", "rad/s2"),
+    }
 }
 
 const STATIONS: usize = 4;
@@ -154,13 +257,17 @@ impl FmuModel for PlantFmu {
         // The defaults are the constants of parameters.md and are validated by this crate's
         // tests; no master input reaches this line.
         let plant = Plant::new(params.clone()).expect("the default plant parameters are valid");
-        let outputs = plant.outputs();
+        let mut outputs = PlantOutputs::default();
+        let derivatives = plant.outputs_and_derivatives_into(&mut outputs);
         PlantFmu {
             params,
             plant,
             forces: [0.0; 4],
             road_input: [RoadPoint::default(); 4],
             outputs,
+            derivatives,
+            event_time: 0.0,
+            continuous: ContinuousCache::default(),
         }
     }
 
@@ -205,16 +312,25 @@ impl FmuModel for PlantFmu {
         }
 
         for (name, vr, unit, display, _, meaning, read) in body_outputs() {
+            // The heave, pitch and roll with their rates are states; the accelerations are
+            // derivatives of the rates, with their direct feedthrough from the actuators
+            // (Model Exchange; the Co-Simulation outputs are those of the last step).
+            let knowns = match (0..STATES).find(|&k| names::state(k) == name) {
+                Some(k) => vec![(names::state(k), DependencyKind::Constant)],
+                None => body_acceleration_knowns(),
+            };
             v.add(
                 real(name, vr, move |m: &Self| read(&m.outputs))
                     .output()
                     .unit(unit)
                     .display_unit(display)
-                    .describe(meaning),
+                    .describe(meaning)
+                    .depends_with(knowns),
             );
         }
 
         type StationOutput = fn(&PlantOutputs, usize) -> f64;
+        type Knowns = fn(usize) -> Vec<(String, DependencyKind)>;
         // The name of station i (0-based) comes from a function; the deflection's is
         // `names::deflection`, which the measurement terminal uses too.
         type StationRow = (
@@ -224,6 +340,7 @@ impl FmuModel for PlantFmu {
             Option<&'static str>,
             &'static str,
             StationOutput,
+            Knowns,
         );
         let per_station: [StationRow; 8] = [
             (
@@ -233,6 +350,7 @@ impl FmuModel for PlantFmu {
                 Some("mm"),
                 "Suspension deflection dy = z_b - z_u, extension positive (what a height sensor measures)",
                 |o, i| o.deflection[i],
+                |i| station_kinematics(i, false),
             ),
             (
                 |i| format!("suspension[{}].velocity", i + 1),
@@ -241,6 +359,7 @@ impl FmuModel for PlantFmu {
                 None,
                 "Suspension deflection rate",
                 |o, i| o.deflection_rate[i],
+                |i| station_kinematics(i, true),
             ),
             (
                 |i| format!("suspension[{}].force", i + 1),
@@ -249,6 +368,7 @@ impl FmuModel for PlantFmu {
                 Some("kN"),
                 "Passive suspension force (spring, cubic spring, dampers), acting downward on the body in extension",
                 |o, i| o.suspension_force[i],
+                suspension_force_knowns,
             ),
             (
                 |i| format!("wheel[{}].z", i + 1),
@@ -257,6 +377,7 @@ impl FmuModel for PlantFmu {
                 Some("mm"),
                 "Wheel (unsprung mass) displacement from the nominal static equilibrium",
                 |o, i| o.wheel_z[i],
+                |i| vec![(names::state(3 + i), DependencyKind::Constant)],
             ),
             (
                 |i| format!("wheel[{}].vz", i + 1),
@@ -265,6 +386,7 @@ impl FmuModel for PlantFmu {
                 None,
                 "Wheel velocity",
                 |o, i| o.wheel_vz[i],
+                |i| vec![(names::state(RATES + 3 + i), DependencyKind::Constant)],
             ),
             (
                 |i| format!("tire[{}].force", i + 1),
@@ -273,6 +395,7 @@ impl FmuModel for PlantFmu {
                 Some("kN"),
                 "Dynamic tyre force (deviation from the nominal static load), compression positive",
                 |o, i| o.tire_force[i],
+                tyre_force_knowns,
             ),
             (
                 |i| format!("road[{}].z", i + 1),
@@ -281,6 +404,7 @@ impl FmuModel for PlantFmu {
                 Some("mm"),
                 "Road height actually applied under the wheel",
                 |o, i| o.road[i].z,
+                |i| vec![(names::road_input_z(i), DependencyKind::Fixed)],
             ),
             (
                 |i| format!("road[{}].vz", i + 1),
@@ -289,19 +413,37 @@ impl FmuModel for PlantFmu {
                 None,
                 "Road height rate actually applied under the wheel",
                 |o, i| o.road[i].vz,
+                |i| vec![(names::road_input_vz(i), DependencyKind::Fixed)],
             ),
         ];
-        for (name, base, unit, display, meaning, read) in per_station {
+        for (name, base, unit, display, meaning, read, knowns) in per_station {
             for (i, station) in STATION_NAMES.iter().enumerate() {
                 let mut b = real(name(i), base + 1 + i as u32, move |m: &Self| read(&m.outputs, i))
                     .output()
                     .unit(unit)
-                    .describe(format!("{meaning}, {} station", station));
+                    .describe(format!("{meaning}, {} station", station))
+                    .depends_with(knowns(i));
                 if let Some(d) = display {
                     b = b.display_unit(d);
                 }
                 v.add(b);
             }
+        }
+        // The derivatives of the 14 continuous states (Model Exchange), in state order.
+        for k in 0..STATES {
+            let (state_unit, unit) = state_units(k);
+            v.add(
+                real(format!("der({})", names::state(k)), 200 + k as u32, move |m: &Self| {
+                    m.derivatives[k]
+                })
+                .derivative_of(names::state(k))
+                .unit(unit)
+                .describe(format!(
+                    "Time derivative of the continuous state {} ({state_unit})",
+                    names::state(k)
+                ))
+                .depends_with(derivative_knowns(k)),
+            );
         }
         for (i, station) in STATION_NAMES.iter().enumerate() {
             v.add(
@@ -580,8 +722,10 @@ impl FmuModel for PlantFmu {
     fn refresh(&mut self, start_time: f64) -> Result<(), PlantError> {
         let mut plant = Plant::new(self.params.clone())?;
         plant.try_set_start_time(start_time)?;
-        self.outputs = plant.outputs();
+        self.derivatives = plant.outputs_and_derivatives_into(&mut self.outputs);
         self.plant = plant;
+        self.event_time = start_time;
+        self.continuous = ContinuousCache::default();
         Ok(())
     }
 
@@ -606,14 +750,63 @@ impl FmuModel for PlantFmu {
                 });
             }
         }
-        self.outputs = plant.outputs();
+        if !self.event_time.is_finite() {
+            return Err(PlantError::CorruptState {
+                field: "time of the last event".to_string(),
+                value: self.event_time,
+                reason: "is not finite",
+            });
+        }
+        // Recomputed rather than trusted; a Model Exchange instance evaluates them again at
+        // its own time and event before it hands any out.
+        self.derivatives = plant.outputs_and_derivatives_into(&mut self.outputs);
         self.plant = plant;
+        self.continuous = ContinuousCache::default();
         Ok(())
     }
 
     fn do_step(&mut self, _time: f64, h: f64) -> Result<(), PlantError> {
         self.plant.step(h, &self.forces, &self.road_input)?;
-        self.plant.outputs_into(&mut self.outputs);
+        self.derivatives = self.plant.outputs_and_derivatives_into(&mut self.outputs);
         Ok(())
+    }
+
+    const MODEL_EXCHANGE: bool = true;
+
+    fn continuous_states(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.plant.state()[..x.len()]);
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) {
+        let mut state = self.plant.state();
+        state[..x.len()].copy_from_slice(x);
+        self.plant.set_state(state);
+    }
+
+    fn nominals_of_continuous_states(&self, nominals: &mut [f64]) {
+        nominals.copy_from_slice(&Plant::state_nominals()[..nominals.len()]);
+    }
+
+    fn evaluate(&mut self, time: f64) -> Result<(), PlantError> {
+        let state = self.plant.state();
+        self.derivatives = self.plant.evaluate(
+            &mut self.continuous,
+            time,
+            self.event_time,
+            &state,
+            &self.forces,
+            &self.road_input,
+            &mut self.outputs,
+        )?;
+        Ok(())
+    }
+
+    fn derivatives(&self, dx: &mut [f64]) {
+        dx.copy_from_slice(&self.derivatives[..dx.len()]);
+    }
+
+    fn event_update(&mut self, time: f64) -> Result<Option<f64>, PlantError> {
+        self.event_time = time;
+        Ok(self.plant.next_time_event(time))
     }
 }

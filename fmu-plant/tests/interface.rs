@@ -126,9 +126,26 @@ fn carries_the_fixed_interface() {
 }
 
 #[test]
-fn no_output_depends_on_an_input_at_the_same_instant() {
+fn no_measured_output_depends_on_an_input_at_the_same_instant() {
+    // The controller reads the measurement bus: no algebraic loop, in either interface.
+    // The accelerations, tyre forces and applied road do depend on inputs with Model
+    // Exchange (in Co-Simulation they are those of the last step, which the declaration
+    // allows).
     let md = fmi_runtime::describe::<PlantFmu>();
-    for v in md.variables.iter().filter(|v| v.causality == Causality::Output) {
-        assert!(v.dependencies.is_empty(), "{}", v.name);
+    let inputs: Vec<&str> = md
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::Input)
+        .map(|v| v.name.as_str())
+        .collect();
+    for name in measurement_bus() {
+        let v = md.variable(&name).unwrap_or_else(|| panic!("{name}"));
+        assert!(
+            v.dependencies.iter().all(|d| !inputs.contains(&d.as_str())),
+            "{name}: {:?}",
+            v.dependencies
+        );
     }
+    let az = md.variable("body.az").expect("body.az");
+    assert!(az.dependencies.iter().any(|d| d == "actuator[1].force"));
 }

@@ -124,6 +124,31 @@ impl Initial {
     }
 }
 
+/// How an unknown depends on a known near the current point (the `dependenciesKind` of
+/// ModelStructure), from the most special to the most general: `Constant` (a literal
+/// factor), `Fixed` (a factor fixed after initialization), `Tunable` (changes only when a
+/// tunable parameter does), `Discrete` (changes only at events), `Dependent` (anything).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum DependencyKind {
+    Constant,
+    Fixed,
+    Tunable,
+    Discrete,
+    Dependent,
+}
+
+impl DependencyKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DependencyKind::Constant => "constant",
+            DependencyKind::Fixed => "fixed",
+            DependencyKind::Tunable => "tunable",
+            DependencyKind::Discrete => "discrete",
+            DependencyKind::Dependent => "dependent",
+        }
+    }
+}
+
 /// The value type of a scalar variable together with its type-specific attributes.
 #[derive(Debug, Clone, PartialEq)]
 pub enum VariableType {
@@ -190,8 +215,14 @@ pub struct ScalarVariable {
     /// `None` leaves the attribute out, which means the spec's default for the combination.
     pub initial: Option<Initial>,
     pub value_type: VariableType,
-    /// Names of the inputs an output depends on at the same instant (empty: none).
+    /// Names of the knowns an output or a state derivative depends on at the same instant:
+    /// inputs and, with Model Exchange, continuous states (empty: none).
     pub dependencies: Vec<String>,
+    /// The kind of each of `dependencies`, in the same order; empty means `dependent` for
+    /// all, the general kind.
+    pub dependency_kinds: Vec<DependencyKind>,
+    /// For a state derivative `der(x)`: the name of the continuous state `x`.
+    pub derivative: Option<String>,
     /// For ModelStructure/InitialUnknowns: the inputs and exact parameters the value
     /// depends on in Initialization Mode (empty: a constant there).
     pub initial_dependencies: Vec<String>,
@@ -263,6 +294,36 @@ pub const STANDARD_LOG_CATEGORIES: [(&str, &str); 6] = [
     ("logAll", "Every message, including per-step diagnostics"),
 ];
 
+/// The Model Exchange capability flags, for an FMU whose model has continuous states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModelExchangeCapabilities {
+    pub completed_integrator_step_not_needed: bool,
+    pub can_be_instantiated_only_once_per_process: bool,
+    pub can_not_use_memory_management_functions: bool,
+    pub can_get_and_set_fmu_state: bool,
+    pub can_serialize_fmu_state: bool,
+    pub provides_directional_derivative: bool,
+    pub provides_adjoint_derivatives: bool,
+    /// Whether the FMI 3.0 description offers Model Exchange too (the FMI 2.0 one does
+    /// whenever this struct is present).
+    pub in_fmi3: bool,
+}
+
+impl Default for ModelExchangeCapabilities {
+    fn default() -> Self {
+        ModelExchangeCapabilities {
+            completed_integrator_step_not_needed: true,
+            can_be_instantiated_only_once_per_process: false,
+            can_not_use_memory_management_functions: true,
+            can_get_and_set_fmu_state: true,
+            can_serialize_fmu_state: true,
+            provides_directional_derivative: false,
+            provides_adjoint_derivatives: false,
+            in_fmi3: true,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelDescription {
     pub model_name: String,
@@ -272,6 +333,8 @@ pub struct ModelDescription {
     pub version: String,
     pub generation_tool: String,
     pub capabilities: CoSimulationCapabilities,
+    /// `Some` for an FMU that offers Model Exchange beside Co-Simulation.
+    pub model_exchange: Option<ModelExchangeCapabilities>,
     pub default_experiment: DefaultExperiment,
     pub variables: Vec<ScalarVariable>,
     /// FMI 3.0 terminals (terminalsAndIcons/terminalsAndIcons.xml); FMI 2.0 has none.
@@ -337,11 +400,35 @@ impl ModelDescription {
                     return Err(bad("display unit without a unit"));
                 }
             }
+            if !v.dependency_kinds.is_empty() && v.dependency_kinds.len() != v.dependencies.len() {
+                return Err(bad("one dependency kind per dependency, or none"));
+            }
+            if let Some(state) = &v.derivative {
+                let continuous_real = |w: &ScalarVariable| {
+                    matches!(w.value_type, VariableType::Real { .. }) && w.variability == Variability::Continuous
+                };
+                if !continuous_real(v) {
+                    return Err(bad("a state derivative must be a continuous Real"));
+                }
+                match self.variable(state) {
+                    Some(x) if continuous_real(x) && x.derivative.is_none() => {}
+                    _ => return Err(bad("the derivative of no continuous Real state of this model")),
+                }
+                if self
+                    .variables
+                    .iter()
+                    .filter(|w| w.derivative.as_ref() == Some(state))
+                    .count()
+                    > 1
+                {
+                    return Err(bad("a state has one derivative"));
+                }
+            }
             for dep in &v.dependencies {
                 if !self
                     .variables
                     .iter()
-                    .any(|w| w.name == *dep && w.causality == Causality::Input)
+                    .any(|w| w.name == *dep && (w.causality == Causality::Input || self.is_state(&w.name)))
                 {
                     return Err(DescriptionError::UnknownDependency {
                         output: v.name.clone(),
@@ -416,6 +503,22 @@ impl ModelDescription {
         xml3::write_terminals_and_icons(self)
     }
 
+    /// Whether `name` is a continuous state: a variable some `der()` variable is the
+    /// derivative of.
+    pub fn is_state(&self, name: &str) -> bool {
+        self.variables.iter().any(|v| v.derivative.as_deref() == Some(name))
+    }
+
+    /// The state derivatives in the order of the continuous state vector (the order of
+    /// ModelStructure/Derivatives), with their 1-based indices.
+    pub fn derivatives(&self) -> impl Iterator<Item = (usize, &ScalarVariable)> {
+        self.variables
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.derivative.is_some())
+            .map(|(i, v)| (i + 1, v))
+    }
+
     /// The variable called `name`, if any.
     pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
         self.variables.iter().find(|v| v.name == name)
@@ -441,14 +544,17 @@ impl ModelDescription {
         units
     }
 
-    /// Variables listed in ModelStructure/InitialUnknowns under the FMI 2.0 rules for
-    /// Co-Simulation: outputs whose initial is approx or calculated, and calculated parameters.
+    /// Variables listed in ModelStructure/InitialUnknowns, in index order: outputs whose
+    /// initial is approx or calculated and calculated parameters (the rule of
+    /// Co-Simulation), and with continuous states (Model Exchange) every state and state
+    /// derivative whose initial is approx or calculated.
     pub fn initial_unknowns(&self) -> impl Iterator<Item = (usize, &ScalarVariable)> {
         self.variables.iter().enumerate().filter_map(|(i, v)| {
+            let not_exact = !matches!(effective_initial(v), Some(Initial::Exact));
             let listed = match v.causality {
-                Causality::Output => !matches!(effective_initial(v), Some(Initial::Exact)),
+                Causality::Output => not_exact,
                 Causality::CalculatedParameter => true,
-                _ => false,
+                _ => not_exact && (v.derivative.is_some() || self.is_state(&v.name)),
             };
             listed.then_some((i + 1, v))
         })
@@ -537,6 +643,15 @@ pub fn is_structured_name(name: &str) -> bool {
     if name == "time" {
         return true;
     }
+    // der(name) or der(name, order): the derivative of a variable.
+    if let Some(inner) = name.strip_prefix("der(").and_then(|r| r.strip_suffix(')')) {
+        let (of, order) = match inner.split_once(',') {
+            Some((of, order)) => (of, Some(order.trim())),
+            None => (inner, None),
+        };
+        let order_ok = order.is_none_or(|o| !o.is_empty() && o.chars().all(|c| c.is_ascii_digit()));
+        return order_ok && !of.starts_with("der(") && is_structured_name(of);
+    }
     name.split('.').all(|part| {
         let (ident, rest) = match part.find('[') {
             Some(i) => part.split_at(i),
@@ -588,6 +703,8 @@ pub(crate) mod tests {
                 start,
             },
             dependencies: vec![],
+            dependency_kinds: vec![],
+            derivative: None,
             initial_dependencies: vec![],
         }
     }
@@ -603,6 +720,7 @@ pub(crate) mod tests {
             version: "0.1".into(),
             generation_tool: "test".into(),
             capabilities: CoSimulationCapabilities::default(),
+            model_exchange: None,
             default_experiment: DefaultExperiment {
                 start_time: 0.0,
                 stop_time: 20.0,
@@ -625,6 +743,8 @@ pub(crate) mod tests {
                         start: Some(1),
                     },
                     dependencies: vec![],
+                    dependency_kinds: vec![],
+                    derivative: None,
                     initial_dependencies: vec![],
                 },
                 ScalarVariable {
@@ -636,6 +756,8 @@ pub(crate) mod tests {
                     initial: None,
                     value_type: VariableType::Boolean { start: None },
                     dependencies: vec![],
+                    dependency_kinds: vec![],
+                    derivative: None,
                     initial_dependencies: vec!["p.gain".into()],
                 },
                 ScalarVariable {
@@ -648,8 +770,78 @@ pub(crate) mod tests {
         }
     }
 
+    /// [`sample`] with a continuous state `y` (already an output), its derivative
+    /// `der(y)` depending on `y` and `u[1]`, and Model Exchange.
+    pub(crate) fn sample_me() -> ModelDescription {
+        let mut d = sample();
+        d.model_exchange = Some(ModelExchangeCapabilities::default());
+        d.variables.push(ScalarVariable {
+            derivative: Some("y".into()),
+            dependencies: vec!["y".into(), "u[1]".into()],
+            dependency_kinds: vec![DependencyKind::Dependent, DependencyKind::Fixed],
+            initial_dependencies: vec!["u[1]".into()],
+            ..real("der(y)", 7, Causality::Local, Variability::Continuous, None)
+        });
+        d
+    }
+
+    #[test]
+    fn model_exchange_writes_its_element_the_derivatives_and_their_initial_unknowns() {
+        let d = sample_me();
+        let xml = d.to_xml().expect("valid");
+        let order = [
+            "<ModelExchange",
+            "<CoSimulation",
+            "<Outputs>",
+            "<Derivatives>",
+            "<InitialUnknowns>",
+        ];
+        let positions: Vec<usize> = order
+            .iter()
+            .map(|t| xml.find(t).unwrap_or_else(|| panic!("{t}")))
+            .collect();
+        assert!(positions.windows(2).all(|w| w[0] < w[1]), "{xml}");
+        assert!(
+            xml.contains(r#"<Real unit="m" displayUnit="mm" derivative="3"/>"#),
+            "{xml}"
+        );
+        assert!(
+            xml.contains(r#"<Unknown index="7" dependencies="1 3" dependenciesKind="fixed dependent"/>"#),
+            "{xml}"
+        );
+        // der(y) is an initial unknown; y, an output, was one already.
+        assert!(xml.contains(r#"<Unknown index="7" dependencies="1"/>"#), "{xml}");
+        let xml3 = d.to_xml_fmi3().expect("valid");
+        assert!(xml3.contains(r#"derivative="3""#), "{xml3}");
+        assert!(
+            xml3.contains(r#"<ContinuousStateDerivative valueReference="7" dependencies="1 3" dependenciesKind="fixed dependent"/>"#),
+            "{xml3}"
+        );
+        assert!(xml3.contains("<ModelExchange modelIdentifier=\"Sample\""), "{xml3}");
+    }
+
+    #[test]
+    fn a_derivative_names_one_continuous_real_state() {
+        let mut d = sample_me();
+        d.variables[6].derivative = Some("mode".into());
+        assert!(d.check().is_err(), "an Integer state");
+        let mut d = sample_me();
+        d.variables[6].derivative = Some("nope".into());
+        assert!(d.check().is_err(), "no such state");
+        let mut d = sample_me();
+        d.variables[6].dependency_kinds.pop();
+        assert!(d.check().is_err(), "a kind per dependency");
+        let mut d = sample_me();
+        d.variables[6].dependencies[0] = "p.gain".into();
+        assert!(d.check().is_err(), "a parameter is no known of an unknown");
+    }
+
     #[test]
     fn structured_names() {
+        assert!(is_structured_name("der(body.z)"));
+        assert!(is_structured_name("der(wheel[2].vz,2)"));
+        assert!(!is_structured_name("der(der(x))"));
+        assert!(!is_structured_name("der(x"));
         assert!(is_structured_name("suspension[1].deflection"));
         assert!(is_structured_name("a.b[2][3].c_d"));
         assert!(!is_structured_name("1a"));

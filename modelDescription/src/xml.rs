@@ -218,6 +218,35 @@ pub(crate) fn write(md: &ModelDescription, guid: &str) -> Result<String, Descrip
         ],
     )?;
 
+    if let Some(me) = &md.model_exchange {
+        empty(
+            &mut w,
+            "ModelExchange",
+            &[
+                ("modelIdentifier", &md.model_identifier),
+                ("needsExecutionTool", "false"),
+                (
+                    "completedIntegratorStepNotNeeded",
+                    flag(me.completed_integrator_step_not_needed),
+                ),
+                (
+                    "canBeInstantiatedOnlyOncePerProcess",
+                    flag(me.can_be_instantiated_only_once_per_process),
+                ),
+                (
+                    "canNotUseMemoryManagementFunctions",
+                    flag(me.can_not_use_memory_management_functions),
+                ),
+                ("canGetAndSetFMUstate", flag(me.can_get_and_set_fmu_state)),
+                ("canSerializeFMUstate", flag(me.can_serialize_fmu_state)),
+                (
+                    "providesDirectionalDerivative",
+                    flag(me.provides_directional_derivative),
+                ),
+            ],
+        )?;
+    }
+
     let cs = &md.capabilities;
     let order = cs.max_output_derivative_order.to_string();
     empty(
@@ -270,6 +299,10 @@ pub(crate) fn write(md: &ModelDescription, guid: &str) -> Result<String, Descrip
         start(&mut w, "ScalarVariable", &attrs.pairs())?;
         let mut type_attrs = Attrs::default();
         type_attributes(&v.value_type, &mut type_attrs);
+        // FMI 2.0 names the state of a derivative by its 1-based index.
+        if let Some(index) = v.derivative.as_deref().and_then(|x| md.index_of(x)) {
+            type_attrs.push("derivative", index.to_string());
+        }
         empty(&mut w, v.value_type.type_name(), &type_attrs.pairs())?;
         end(&mut w, "ScalarVariable")?;
     }
@@ -283,6 +316,33 @@ pub(crate) fn write(md: &ModelDescription, guid: &str) -> Result<String, Descrip
             .collect::<Vec<_>>()
             .join(" ")
     };
+    // An Unknown of Outputs or Derivatives: its knowns by index in ascending order (as the
+    // standard asks) with their kinds, if the table gives them.
+    let unknown = |w: &mut XmlWriter, index: usize, v: &crate::ScalarVariable| -> Result<(), DescriptionError> {
+        let mut pairs: Vec<(usize, Option<crate::DependencyKind>)> = v
+            .dependencies
+            .iter()
+            .enumerate()
+            .filter_map(|(k, d)| md.index_of(d).map(|i| (i, v.dependency_kinds.get(k).copied())))
+            .collect();
+        // A known named twice keeps its most general kind.
+        pairs.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1)));
+        pairs.dedup_by_key(|p| p.0);
+        let mut attrs = Attrs::default();
+        attrs.push("index", index.to_string());
+        attrs.push(
+            "dependencies",
+            pairs.iter().map(|p| p.0.to_string()).collect::<Vec<_>>().join(" "),
+        );
+        if !pairs.is_empty() && !v.dependency_kinds.is_empty() {
+            let kinds: Vec<&str> = pairs
+                .iter()
+                .map(|p| p.1.unwrap_or(crate::DependencyKind::Dependent).as_str())
+                .collect();
+            attrs.push("dependenciesKind", kinds.join(" "));
+        }
+        empty(w, "Unknown", &attrs.pairs())
+    };
     let outputs: Vec<(usize, &crate::ScalarVariable)> = md
         .variables
         .iter()
@@ -293,14 +353,17 @@ pub(crate) fn write(md: &ModelDescription, guid: &str) -> Result<String, Descrip
     if !outputs.is_empty() {
         start(&mut w, "Outputs", &[])?;
         for (index, v) in &outputs {
-            let deps = dependency_list(&v.dependencies);
-            empty(
-                &mut w,
-                "Unknown",
-                &[("index", &index.to_string()), ("dependencies", &deps)],
-            )?;
+            unknown(&mut w, *index, v)?;
         }
         end(&mut w, "Outputs")?;
+    }
+    let derivatives: Vec<_> = md.derivatives().collect();
+    if !derivatives.is_empty() {
+        start(&mut w, "Derivatives", &[])?;
+        for (index, v) in derivatives {
+            unknown(&mut w, index, v)?;
+        }
+        end(&mut w, "Derivatives")?;
     }
     let initial_unknowns: Vec<_> = md.initial_unknowns().collect();
     if !initial_unknowns.is_empty() {

@@ -27,6 +27,32 @@ pub(crate) fn write(md: &ModelDescription, token: &str) -> Result<String, Descri
         ],
     )?;
 
+    if let Some(me) = md.model_exchange.as_ref().filter(|me| me.in_fmi3) {
+        empty(
+            &mut w,
+            "ModelExchange",
+            &[
+                ("modelIdentifier", &md.model_identifier),
+                ("needsExecutionTool", "false"),
+                (
+                    "canBeInstantiatedOnlyOncePerProcess",
+                    flag(me.can_be_instantiated_only_once_per_process),
+                ),
+                ("canGetAndSetFMUState", flag(me.can_get_and_set_fmu_state)),
+                ("canSerializeFMUState", flag(me.can_serialize_fmu_state)),
+                (
+                    "providesDirectionalDerivatives",
+                    flag(me.provides_directional_derivative),
+                ),
+                ("providesAdjointDerivatives", flag(me.provides_adjoint_derivatives)),
+                (
+                    "needsCompletedIntegratorStep",
+                    flag(!me.completed_integrator_step_not_needed),
+                ),
+            ],
+        )?;
+    }
+
     let cs = &md.capabilities;
     let order = cs.max_output_derivative_order.to_string();
     // fixedInternalStepSize is left out on purpose. Both models do integrate with an
@@ -98,8 +124,12 @@ pub(crate) fn write(md: &ModelDescription, token: &str) -> Result<String, Descri
         if let Some(initial) = v.initial {
             attrs.push("initial", initial.as_str());
         }
-        // start, min, max, unit and displayUnit are attributes of the variable in FMI 3.0.
+        // start, min, max, unit and displayUnit are attributes of the variable in FMI 3.0,
+        // and so is `derivative`, the value reference of the state.
         type_attributes(&v.value_type, &mut attrs);
+        if let Some(x) = v.derivative.as_deref().and_then(|x| md.variable(x)) {
+            attrs.push("derivative", x.value_reference.to_string());
+        }
         empty(&mut w, v.value_type.fmi3_type_name(), &attrs.pairs())?;
     }
     end(&mut w, "ModelVariables")?;
@@ -108,33 +138,44 @@ pub(crate) fn write(md: &ModelDescription, token: &str) -> Result<String, Descri
     // leaving it out would mean "depends on every known", while an empty list says
     // "none". The kind is `dependent`, the general one, since the table records only
     // whether a dependency exists.
-    let dependency_attrs = |deps: &[String], attrs: &mut Attrs| {
-        let mut refs: Vec<u32> = deps
+    let dependency_attrs = |deps: &[String], kinds: &[crate::DependencyKind], attrs: &mut Attrs| {
+        let mut refs: Vec<(u32, crate::DependencyKind)> = deps
             .iter()
-            .filter_map(|d| md.variable(d))
-            .map(|d| d.value_reference)
+            .enumerate()
+            .filter_map(|(k, d)| {
+                let kind = kinds.get(k).copied().unwrap_or(crate::DependencyKind::Dependent);
+                md.variable(d).map(|d| (d.value_reference, kind))
+            })
             .collect();
-        refs.sort_unstable();
-        refs.dedup();
-        let list: Vec<String> = refs.iter().map(u32::to_string).collect();
+        // A known named twice keeps its most general kind.
+        refs.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1)));
+        refs.dedup_by_key(|r| r.0);
+        let list: Vec<String> = refs.iter().map(|r| r.0.to_string()).collect();
         attrs.push("dependencies", list.join(" "));
         if !refs.is_empty() {
-            attrs.push("dependenciesKind", vec!["dependent"; refs.len()].join(" "));
+            let kinds: Vec<&str> = refs.iter().map(|r| r.1.as_str()).collect();
+            attrs.push("dependenciesKind", kinds.join(" "));
         }
     };
     start(&mut w, "ModelStructure", &[])?;
     for v in md.variables.iter().filter(|v| v.causality == Causality::Output) {
         let mut attrs = Attrs::default();
         attrs.push("valueReference", v.value_reference.to_string());
-        dependency_attrs(&v.dependencies, &mut attrs);
+        dependency_attrs(&v.dependencies, &v.dependency_kinds, &mut attrs);
         empty(&mut w, "Output", &attrs.pairs())?;
     }
-    // The FMI 3.0 rule for Co-Simulation without continuous states is the FMI 2.0 one:
-    // outputs with initial approx or calculated, and calculated parameters.
+    for (_, v) in md.derivatives() {
+        let mut attrs = Attrs::default();
+        attrs.push("valueReference", v.value_reference.to_string());
+        dependency_attrs(&v.dependencies, &v.dependency_kinds, &mut attrs);
+        empty(&mut w, "ContinuousStateDerivative", &attrs.pairs())?;
+    }
+    // Outputs with initial approx or calculated and calculated parameters, and with Model
+    // Exchange the states and derivatives that are not exact.
     for (_, v) in md.initial_unknowns() {
         let mut attrs = Attrs::default();
         attrs.push("valueReference", v.value_reference.to_string());
-        dependency_attrs(&v.initial_dependencies, &mut attrs);
+        dependency_attrs(&v.initial_dependencies, &[], &mut attrs);
         empty(&mut w, "InitialUnknown", &attrs.pairs())?;
     }
     end(&mut w, "ModelStructure")?;

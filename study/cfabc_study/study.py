@@ -157,12 +157,37 @@ class Context:
     feedthrough: bool = True
 
 
+def cosimulation_feedthrough(plant: Fmu) -> bool:
+    """Whether the plant's body acceleration, stepped as Co-Simulation, answers a new
+    actuator force at the same communication point. A declared dependency permits that
+    without promising it: an FMU that also offers Model Exchange declares the
+    feedthrough of its ODE, while its Co-Simulation outputs may be those of the last
+    step. So a declared dependency is measured once: initialize, read, set a force,
+    read again."""
+    deps = output_dependencies(plant, N.BODY_AZ)
+    if not (deps is None or any(d.startswith("actuator[") for d in deps)):
+        return False
+    force = N.actuator_force(N.STATIONS[0])
+    if not (plant.has(force) and plant.has(N.BODY_AZ)):
+        return deps is not None
+    from .master import _Slave
+
+    probe = _Slave(plant, "feedthrough probe")
+    try:
+        probe.setup(0.0)
+        probe.enter_initialization()
+        probe.slave.exitInitializationMode()
+        before = probe.get_values([N.BODY_AZ])[N.BODY_AZ]
+        probe.set_values({force: 1.0e4})
+        return probe.get_values([N.BODY_AZ])[N.BODY_AZ] != before
+    finally:
+        probe.free()
+
+
 def make_context(dist: Path, workdir: Path) -> Context:
     plant = load_fmu(Path(dist) / N.PLANT_FMU, workdir)
     controller = load_fmu(Path(dist) / N.CONTROLLER_FMU, workdir)
-    deps = output_dependencies(plant, N.BODY_AZ)
-    feed = deps is None or any(d.startswith("actuator[") for d in deps)
-    return Context(plant, controller, feed)
+    return Context(plant, controller, cosimulation_feedthrough(plant))
 
 
 def run_spec(ctx: Context, scenario: Scenario, strategy: Strategy, seed: int) -> RunSpec:

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::PlantError;
 use crate::names;
 use crate::params::{PlantParams, RoadSource};
-use crate::road::{RoadGenerator, RoadPoint, SNAP};
+use crate::road::{RoadFunction, RoadGenerator, RoadPiece, RoadPoint, SNAP};
 
 /// Most solver steps one `step` call may take: beyond that the call would
 /// run for seconds to minutes, which to a master looks like a hang.
@@ -40,6 +40,18 @@ const STATE_LIMITS: [f64; 14] = [
     RATE_LIMIT,
     RATE_LIMIT,
 ];
+
+/// Seconds of road whose rewind marks [`Plant::evaluate`] reserves room for at once.
+const ROAD_HORIZON: f64 = 60.0;
+
+/// What Model Exchange keeps beside a [`Plant`] (see [`Plant::evaluate`]): the built-in
+/// road as a function of time and the piece of it the last event entered. A cache only:
+/// an empty one is rebuilt from the plant on first use, so it is never saved with a state.
+#[derive(Debug, Clone, Default)]
+pub struct ContinuousCache {
+    road: Option<RoadFunction>,
+    piece: Option<(f64, RoadPiece)>,
+}
 
 /// Everything the plant reports at its current time.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -244,6 +256,37 @@ fn rhs_with(
     d[7] = (fz - b.dmg) * b.inv_m;
     d[8] = (my + b.dmg_x) * b.inv_iy;
     d[9] = (mx - b.dmg_y) * b.inv_ix;
+    d
+}
+
+/// Every output at one instant, and the right-hand side computed on the way.
+#[inline(always)]
+fn fill_outputs(
+    c: &Cache,
+    body: &Body,
+    s: &[f64; 14],
+    forces: &[f64; 4],
+    road: &[RoadPoint; 4],
+    o: &mut PlantOutputs,
+) -> [f64; 14] {
+    let d = rhs_with(c, body, s, forces, road, |i, q| {
+        o.deflection[i] = q.dy;
+        o.deflection_rate[i] = q.dyd;
+        o.suspension_force[i] = q.fp;
+        o.tire_force[i] = q.ft;
+        o.wheel_z[i] = s[3 + i];
+        o.wheel_vz[i] = s[10 + i];
+    });
+    o.body_z = s[0];
+    o.body_vz = s[7];
+    o.body_az = d[7];
+    o.pitch = s[1];
+    o.pitch_rate = s[8];
+    o.pitch_acc = d[8];
+    o.roll = s[2];
+    o.roll_rate = s[9];
+    o.roll_acc = d[9];
+    o.road = *road;
     d
 }
 
@@ -602,25 +645,113 @@ impl Plant {
     /// after every step, and writing them in place spares building and copying a new set.
     pub fn outputs_into(&self, o: &mut PlantOutputs) {
         let c = &self.cache;
-        let s = &self.state;
-        let d = rhs_with(c, c.body_at(self.time), s, &self.forces, &self.road, |i, q| {
-            o.deflection[i] = q.dy;
-            o.deflection_rate[i] = q.dyd;
-            o.suspension_force[i] = q.fp;
-            o.tire_force[i] = q.ft;
-            o.wheel_z[i] = s[3 + i];
-            o.wheel_vz[i] = s[10 + i];
-        });
-        o.body_z = s[0];
-        o.body_vz = s[7];
-        o.body_az = d[7];
-        o.pitch = s[1];
-        o.pitch_rate = s[8];
-        o.pitch_acc = d[8];
-        o.roll = s[2];
-        o.roll_rate = s[9];
-        o.roll_acc = d[9];
-        o.road = self.road;
+        fill_outputs(c, c.body_at(self.time), &self.state, &self.forces, &self.road, o);
+    }
+
+    /// [`Plant::outputs_into`] that also hands back the state derivatives it computed on the
+    /// way (the right-hand side at the current time, with the forces of the last step).
+    pub fn outputs_and_derivatives_into(&self, o: &mut PlantOutputs) -> [f64; 14] {
+        let c = &self.cache;
+        fill_outputs(c, c.body_at(self.time), &self.state, &self.forces, &self.road, o)
+    }
+
+    /// The plant as an ODE for an outside solver (FMI Model Exchange): the right-hand side
+    /// [`Plant::step`] integrates, and every output, at time `t` for `state`, `forces` and,
+    /// with `road.source` = 1, `external_road`; the plant's own state, clock and forces are
+    /// not used. The built-in road is a function of time that any `t` may be asked of, in
+    /// any order. Its kinks and the load step are time events (see
+    /// [`Plant::next_time_event`]); `event` is the time of the last one (or of the start),
+    /// and decides the one question a function of `t` alone cannot: which side of a kink,
+    /// or of the load time, a `t` exactly on it belongs to. From `event` up to and including
+    /// the next event the solver sees the piece it integrates over (the left limit at its
+    /// end), as the substeps of [`Plant::step`] do.
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluate(
+        &self,
+        cache: &mut ContinuousCache,
+        t: f64,
+        event: f64,
+        state: &[f64; 14],
+        forces: &[f64; 4],
+        external_road: &[RoadPoint; 4],
+        o: &mut PlantOutputs,
+    ) -> Result<[f64; 14], PlantError> {
+        let c = &self.cache;
+        check_inputs(forces, c.external.then_some(external_road), t)?;
+        check_state(c, state, t)?;
+        let road = if c.external {
+            *external_road
+        } else if self.generator.is_flat() {
+            [RoadPoint::default(); 4]
+        } else {
+            self.road_function_at(cache, t, event)?
+        };
+        let loaded = t > c.load_time || (t >= c.load_time && event >= c.load_time);
+        let body = if loaded { &c.loaded } else { &c.nominal };
+        Ok(fill_outputs(c, body, state, forces, &road, o))
+    }
+
+    fn road_function_at(&self, cache: &mut ContinuousCache, t: f64, event: f64) -> Result<[RoadPoint; 4], PlantError> {
+        if cache.road.is_none() {
+            cache.road = Some(RoadFunction::new(
+                &self.params.road,
+                self.params.vehicle.wheelbase(),
+                self.t0,
+                ROAD_HORIZON,
+            )?);
+            cache.piece = None;
+        }
+        let ContinuousCache { road, piece } = cache;
+        let Some(road) = road.as_mut() else {
+            return Ok([RoadPoint::default(); 4]);
+        };
+        let entered = match piece {
+            Some((at, p)) if *at == event => *p,
+            _ => {
+                let p = road.piece(event);
+                *piece = Some((event, p));
+                p
+            }
+        };
+        if road.covers(&entered, t) {
+            Ok(road.eval(&entered, t))
+        } else {
+            // A solver that did not stop at the event, or a master that moved the time
+            // without one: the road at t itself.
+            Ok(road.at(t))
+        }
+    }
+
+    /// The first time event strictly after `t`: the next kink of the built-in road (grid
+    /// points, and the rear tracks' grid points; one within 1e-3 grid steps of another is
+    /// the same event, as in [`Plant::step`]) or the load time. `None` when neither is
+    /// ahead (external or level road, load already acting).
+    pub fn next_time_event(&self, t: f64) -> Option<f64> {
+        let c = &self.cache;
+        let mut next = f64::INFINITY;
+        if !c.external && !self.generator.is_flat() {
+            next = self
+                .generator
+                .next_breakpoint(t + KINK_MERGE * self.generator.sample_step());
+        }
+        if c.load_time > t && c.load_time < next {
+            next = c.load_time;
+        }
+        (next.is_finite() && next > t).then_some(next)
+    }
+
+    /// Checks a state an outside solver hands over, naming the first value out of bounds.
+    pub fn check_continuous_state(&self, state: &[f64; 14], t: f64) -> Result<(), PlantError> {
+        check_state(&self.cache, state, t)
+    }
+
+    /// Typical magnitudes of the states, for a solver's error weights: the nominal values
+    /// of FMI Model Exchange. Positions and angles of the body and wheels move by
+    /// centimetres and milliradians on a rough road, velocities by a few tenths.
+    pub fn state_nominals() -> [f64; 14] {
+        [
+            0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1,
+        ]
     }
 
     /// [z, phi, theta, zu1..zu4, z', phi', theta', zu1'..zu4'].

@@ -328,6 +328,14 @@ impl RoadGenerator {
     /// The interval containing `t` (grid points belong to the interval they
     /// start), for every station.
     pub(crate) fn segment(&mut self, t: f64) -> Segment {
+        self.segment_with(t, |track, j, c| track.advance_to(j, c))
+    }
+
+    /// [`RoadGenerator::segment`] with the way a track is brought to grid index `j` given:
+    /// forward only for the solver of [`crate::Plant::step`], forward and back for
+    /// [`RoadFunction`].
+    #[inline(always)]
+    fn segment_with(&mut self, t: f64, mut seek: impl FnMut(&mut Track, u64, &Coeffs)) -> Segment {
         let mut seg = Segment::default();
         if self.c.flat {
             return seg;
@@ -339,7 +347,7 @@ impl RoadGenerator {
         let jf = portable::floor(x + SNAP);
         if jf >= 0.0 {
             // `as` saturates; 2^64 grid steps are never reached anyway.
-            self.front.advance_to(jf as u64, &self.c);
+            seek(&mut self.front, jf as u64, &self.c);
             for i in [0, 1] {
                 seg.base[i] = self.front.index as f64;
                 seg.lo[i] = self.front.lo[i];
@@ -355,7 +363,7 @@ impl RoadGenerator {
             if jr >= 0.0 {
                 let track = if self.c.shared_rear { 0 } else { side };
                 let rear = &mut self.rear[track];
-                rear.advance_to(jr as u64, &self.c);
+                seek(rear, jr as u64, &self.c);
                 seg.base[station] = rear.index as f64 + delay;
                 seg.lo[station] = rear.lo[side];
                 seg.hi[station] = rear.hi[side];
@@ -432,6 +440,139 @@ impl RoadGenerator {
         self.front.restore(&cp.front);
         self.rear[0].restore(&cp.rear[0]);
         self.rear[1].restore(&cp.rear[1]);
+    }
+}
+
+/// Grid points between two rewind marks of [`RoadFunction`]: a jump back costs at most this
+/// many grid values to recompute (about 10 µs), and 20 s of road at 1 ms need 79 marks.
+const MARK_EVERY: u64 = 256;
+
+/// The road over one interval of every station's grid, with the interval's bounds in grid
+/// coordinates of the front track (relative to t0). The road is linear in t over it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadPiece {
+    seg: Segment,
+    from: [f64; 4],
+    to: [f64; 4],
+}
+
+/// The built-in road as a pure function of time, for a solver that evaluates it at any t
+/// in any order (FMI Model Exchange). It gives the same values as [`RoadGenerator`] at the
+/// same t, bit for bit: the grid values come from the same stream in grid order. Going
+/// back in time rewinds a track to the nearest mark at or before the grid point and
+/// replays the stream from there; the marks are recorded once, the first time a track
+/// passes them, so nothing is allocated per call beyond the occasional growth of their
+/// list (one entry per 256 grid points).
+#[derive(Debug, Clone)]
+pub struct RoadFunction {
+    generator: RoadGenerator,
+    seed: u64,
+    marks: Vec<TrackCheckpoint>,
+}
+
+impl RoadFunction {
+    /// The road of `road` for a vehicle of `wheelbase` (per side, m) with grid point 0 at
+    /// `t0`; room for the marks of `horizon` seconds is reserved at once.
+    pub fn new(road: &RoadParams, wheelbase: [f64; 2], t0: f64, horizon: f64) -> Result<Self, PlantError> {
+        let generator = RoadGenerator::new(road, wheelbase, t0)?;
+        let points = if horizon.is_finite() && horizon > 0.0 {
+            horizon / road.sample_step
+        } else {
+            0.0
+        };
+        // Saturating: an absurd horizon reserves a bounded list.
+        let marks = Vec::with_capacity(((points / MARK_EVERY as f64) as usize).min(1 << 16) + 2);
+        Ok(RoadFunction {
+            generator,
+            seed: road.seed,
+            marks,
+        })
+    }
+
+    /// True when the road is identically zero.
+    pub fn is_flat(&self) -> bool {
+        self.generator.is_flat()
+    }
+
+    pub fn sample_step(&self) -> f64 {
+        self.generator.sample_step()
+    }
+
+    /// The piece of road that contains `t` (a grid point belongs to the interval it
+    /// starts, as in [`RoadGenerator::sample`]).
+    pub fn piece(&mut self, t: f64) -> RoadPiece {
+        let RoadFunction { generator, seed, marks } = self;
+        let seed = *seed;
+        let seg = generator.segment_with(t, |track, j, c| seek(track, j, c, marks, seed));
+        let mut from = [f64::NEG_INFINITY; 4];
+        let mut to = [f64::INFINITY; 4];
+        if !generator.c.flat {
+            let x = generator.grid_coord(t);
+            for (i, (f, e)) in from.iter_mut().zip(&mut to).enumerate() {
+                let delay = if i < 2 { 0.0 } else { generator.c.delay[i - 2] };
+                let j = portable::floor(x - delay + SNAP);
+                if j >= 0.0 {
+                    *f = j + delay;
+                    *e = j + 1.0 + delay;
+                } else {
+                    // Before its grid point 0 a station sees the level start value.
+                    *e = delay;
+                }
+            }
+        }
+        RoadPiece { seg, from, to }
+    }
+
+    /// Whether `piece` holds the road at `t` for every station, its ends included (within
+    /// the grid tolerance): a solver that ends a step on a kink evaluates the piece it
+    /// integrated over there, the left limit.
+    pub fn covers(&self, piece: &RoadPiece, t: f64) -> bool {
+        let x = self.generator.grid_coord(t);
+        let mut inside = true;
+        for (f, e) in piece.from.iter().zip(&piece.to) {
+            inside &= x >= f - SNAP && x <= e + SNAP;
+        }
+        inside
+    }
+
+    /// The road of `piece` at `t`.
+    pub fn eval(&self, piece: &RoadPiece, t: f64) -> [RoadPoint; 4] {
+        self.generator.eval(&piece.seg, t)
+    }
+
+    /// The road at `t`, whatever was asked before.
+    pub fn at(&mut self, t: f64) -> [RoadPoint; 4] {
+        let piece = self.piece(t);
+        self.eval(&piece, t)
+    }
+
+    /// First kink strictly after `t` (infinite for a flat road).
+    pub fn next_kink(&self, t: f64) -> f64 {
+        self.generator.next_breakpoint(t)
+    }
+}
+
+/// Brings `track` to grid index `j`, forward by the stream or back through the marks.
+fn seek(track: &mut Track, j: u64, c: &Coeffs, marks: &mut Vec<TrackCheckpoint>, seed: u64) {
+    if j < track.index {
+        // The last mark at or before j; a fresh track (index 0) if none was recorded yet,
+        // as after a deserialized state, which carries no marks.
+        let m = ((j / MARK_EVERY) as usize).min(marks.len());
+        match m.checked_sub(usize::from(m == marks.len())).and_then(|k| marks.get(k)) {
+            Some(mark) => track.restore(mark),
+            None => *track = Track::new(seed, c),
+        }
+    }
+    while track.index < j {
+        record(track, marks);
+        track.advance_to(track.index + 1, c);
+    }
+    record(track, marks);
+}
+
+fn record(track: &Track, marks: &mut Vec<TrackCheckpoint>) {
+    if track.index.is_multiple_of(MARK_EVERY) && marks.len() as u64 == track.index / MARK_EVERY {
+        marks.push(track.checkpoint());
     }
 }
 
@@ -553,5 +694,88 @@ mod tests {
         // Exactly on a grid point: the next one.
         let t2 = g.next_breakpoint(0.011);
         assert!((t2 - 0.012).abs() < 1e-15);
+    }
+}
+
+#[cfg(test)]
+mod function_tests {
+    use super::*;
+
+    fn function(p: &RoadParams) -> RoadFunction {
+        RoadFunction::new(p, [4.8, 4.8], 0.0, 5.0).expect("valid")
+    }
+
+    /// Times on and off the grid, as a solver visits them: forward, back by a step, far back.
+    fn times() -> Vec<f64> {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut out = Vec::new();
+        for _ in 0..3000 {
+            let r = next();
+            out.push(if r < 0.1 { 0.0 } else { 3.0 * next() });
+            // Exactly on a grid point now and then.
+            if r > 0.9 {
+                out.push((next() * 3000.0).floor() * 1e-3);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn any_order_gives_the_road_the_forward_generator_gives() {
+        for source in [RoadSource::Generator, RoadSource::Profile] {
+            let mut p = RoadParams {
+                source,
+                ..RoadParams::default()
+            };
+            p.profile.start = 2.0;
+            let mut f = function(&p);
+            for t in times() {
+                let mut forward = RoadGenerator::new(&p, [4.8, 4.8], 0.0).expect("valid");
+                // The forward generator reaches t by the sequence the CS solver takes.
+                let mut s = 0.0;
+                while s + 0.25 < t {
+                    let _ = forward.sample(s);
+                    s += 0.25;
+                }
+                assert_eq!(f.at(t), forward.sample(t), "{source:?} at t = {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_piece_covers_its_interval_and_its_ends_only() {
+        let mut f = function(&RoadParams::default());
+        let piece = f.piece(1.0005);
+        assert!(f.covers(&piece, 1.0) && f.covers(&piece, 1.0005) && f.covers(&piece, 1.001));
+        assert!(!f.covers(&piece, 1.0011) && !f.covers(&piece, 0.9995));
+        // The end of the piece is its left limit: the slope of the piece, not of the next one.
+        let end = f.eval(&piece, 1.001);
+        let next = f.at(1.001);
+        assert_eq!(end[0].z, next[0].z);
+        assert_ne!(end[0].vz, next[0].vz);
+        assert!((f.next_kink(1.0005) - 1.001).abs() < 1e-12);
+    }
+
+    #[test]
+    fn marks_are_recorded_once_in_order() {
+        let mut f = function(&RoadParams::default());
+        let _ = f.at(2.0);
+        let n = f.marks.len();
+        assert_eq!(n as u64, 2000 / MARK_EVERY + 1);
+        for t in [0.1, 1.9, 0.5, 2.0] {
+            let _ = f.at(t);
+        }
+        assert_eq!(f.marks.len(), n);
+        assert!(f
+            .marks
+            .iter()
+            .enumerate()
+            .all(|(k, m)| m.index == k as u64 * MARK_EVERY));
     }
 }

@@ -6,7 +6,7 @@ use super::{guarded as guarded_any, into_handle, output_slice, panic_message, te
 use crate::api::Api;
 use crate::logging::Logger;
 use crate::types::*;
-use crate::{FmiError, FmuModel, Instance};
+use crate::{FmiError, FmuModel, Instance, Interface};
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
@@ -104,16 +104,25 @@ pub unsafe fn instantiate<M: FmuModel>(
             logger.status(Status::Error, "fmi2Instantiate: instanceName is NULL");
             return ptr::null_mut();
         };
-        if fmu_type != fmi2CoSimulation {
-            logger.status(
-                Status::Error,
-                &format!(
-                    "fmi2Instantiate: fmuType {fmu_type} requested; {} supports Co-Simulation (1) only",
-                    M::MODEL_IDENTIFIER
-                ),
-            );
-            return ptr::null_mut();
-        }
+        let interface = match fmu_type {
+            t if t == fmi2CoSimulation => Interface::CoSimulation,
+            t if t == fmi2ModelExchange && M::MODEL_EXCHANGE => Interface::ModelExchange,
+            _ => {
+                let offered = if M::MODEL_EXCHANGE {
+                    "Model Exchange (0) and Co-Simulation (1)"
+                } else {
+                    "Co-Simulation (1) only"
+                };
+                logger.status(
+                    Status::Error,
+                    &format!(
+                        "fmi2Instantiate: fmuType {fmu_type} requested; {} supports {offered}",
+                        M::MODEL_IDENTIFIER
+                    ),
+                );
+                return ptr::null_mut();
+            }
+        };
         // SAFETY: FMI strings, NULL handled.
         let Some(guid) = (unsafe { text(guid) }) else {
             logger.status(Status::Error, "fmi2Instantiate: fmuGUID is NULL");
@@ -121,7 +130,15 @@ pub unsafe fn instantiate<M: FmuModel>(
         };
         // SAFETY: FMI string, NULL handled.
         let resources = unsafe { text(resource_location) };
-        match Instance::<M>::with_expected_token(API, expected_guid, &name, &guid, resources.as_deref(), logger) {
+        match Instance::<M>::with_interface(
+            API,
+            interface,
+            expected_guid,
+            &name,
+            &guid,
+            resources.as_deref(),
+            logger,
+        ) {
             Ok(instance) => into_handle(instance),
             Err(_) => ptr::null_mut(),
         }
@@ -261,8 +278,41 @@ pub unsafe fn get_string_status<M: FmuModel>(
     }
 }
 
-/// Exports the 34 functions of FMI 2.0 Co-Simulation for the model type given, each a
-/// thin call into [`crate::abi`]. Use once per cdylib.
+/// # Safety
+/// FMI 2.0 contract for `fmi2NewDiscreteStates`.
+pub unsafe fn new_discrete_states<M: FmuModel>(c: fmi2Component, info: *mut fmi2EventInfo) -> fmi2Status {
+    const F: &str = "fmi2NewDiscreteStates";
+    let check = || {
+        if info.is_null() {
+            Err(FmiError::NullArgument {
+                function: F,
+                argument: "fmi2eventInfo",
+            })
+        } else {
+            Ok(())
+        }
+    };
+    let write = |answer: crate::EventInfo| {
+        // SAFETY: non-NULL (checked before the call), the master's fmi2EventInfo for this call.
+        let out = unsafe { &mut *info };
+        *out = fmi2EventInfo {
+            newDiscreteStatesNeeded: fmi2False,
+            terminateSimulation: fmi2False,
+            nominalsOfContinuousStatesChanged: fmi2False,
+            valuesOfContinuousStatesChanged: fmi2False,
+            nextEventTimeDefined: to_fmi2_boolean(answer.next_event_time.is_some()),
+            nextEventTime: answer.next_event_time.unwrap_or(0.0),
+        };
+    };
+    // SAFETY: forwarded contract.
+    unsafe { super::new_discrete_states::<M>(API, c, F, check, write) }
+}
+
+/// Exports the 44 functions of FMI 2.0 (the 25 common ones, the 10 of Model Exchange and
+/// the 9 of Co-Simulation) for the model type given, each a thin call into
+/// [`crate::abi`]. Use once per cdylib. A model without Model Exchange refuses
+/// instantiation as such, so its Model Exchange functions only ever see a Co-Simulation
+/// instance and say so.
 #[macro_export]
 macro_rules! export_fmi2 {
     ($model:ty) => {
@@ -540,6 +590,106 @@ macro_rules! export_fmi2 {
                 }
             }
             #[no_mangle]
+            pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
+                unsafe { abi::enter_event_mode::<$model>(API, c, "fmi2EnterEventMode") }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2NewDiscreteStates(
+                c: fmi2Component,
+                info: *mut fmi2EventInfo,
+            ) -> fmi2Status {
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
+                unsafe { fmi2::new_discrete_states::<$model>(c, info) }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
+                unsafe { abi::enter_continuous_time_mode::<$model>(API, c, "fmi2EnterContinuousTimeMode") }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+                c: fmi2Component,
+                _no_set_prior: fmi2Boolean,
+                enter_event_mode: *mut fmi2Boolean,
+                terminate: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
+                unsafe {
+                    abi::completed_integrator_step::<$model, fmi2Boolean>(
+                        API,
+                        c,
+                        "fmi2CompletedIntegratorStep",
+                        enter_event_mode,
+                        terminate,
+                        fmi2::to_fmi2_boolean,
+                    )
+                }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
+                unsafe { abi::set_time::<$model>(API, c, "fmi2SetTime", time) }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetContinuousStates(
+                c: fmi2Component,
+                x: *const fmi2Real,
+                nx: usize,
+            ) -> fmi2Status {
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
+                unsafe { abi::set_continuous_states::<$model>(API, c, "fmi2SetContinuousStates", x, nx) }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetDerivatives(
+                c: fmi2Component,
+                dx: *mut fmi2Real,
+                nx: usize,
+            ) -> fmi2Status {
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
+                unsafe {
+                    abi::get_state_vector::<$model>(API, c, "fmi2GetDerivatives", abi::StateVector::Derivatives, dx, nx)
+                }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetEventIndicators(
+                c: fmi2Component,
+                z: *mut fmi2Real,
+                ni: usize,
+            ) -> fmi2Status {
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
+                unsafe { abi::get_event_indicators::<$model>(API, c, "fmi2GetEventIndicators", z, ni) }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetContinuousStates(
+                c: fmi2Component,
+                x: *mut fmi2Real,
+                nx: usize,
+            ) -> fmi2Status {
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
+                unsafe {
+                    abi::get_state_vector::<$model>(API, c, "fmi2GetContinuousStates", abi::StateVector::States, x, nx)
+                }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
+                c: fmi2Component,
+                x: *mut fmi2Real,
+                nx: usize,
+            ) -> fmi2Status {
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged.
+                unsafe {
+                    abi::get_state_vector::<$model>(
+                        API,
+                        c,
+                        "fmi2GetNominalsOfContinuousStates",
+                        abi::StateVector::Nominals,
+                        x,
+                        nx,
+                    )
+                }
+            }
+            #[no_mangle]
             pub unsafe extern "C" fn fmi2DoStep(
                 c: fmi2Component,
                 current: fmi2Real,
@@ -632,6 +782,15 @@ macro_rules! export_fmi2 {
                 const _: h::fmi2GetDirectionalDerivativeTYPE = Some(super::fmi2GetDirectionalDerivative);
                 const _: h::fmi2SetRealInputDerivativesTYPE = Some(super::fmi2SetRealInputDerivatives);
                 const _: h::fmi2GetRealOutputDerivativesTYPE = Some(super::fmi2GetRealOutputDerivatives);
+                const _: h::fmi2EnterEventModeTYPE = Some(super::fmi2EnterEventMode);
+                const _: h::fmi2EnterContinuousTimeModeTYPE = Some(super::fmi2EnterContinuousTimeMode);
+                const _: h::fmi2CompletedIntegratorStepTYPE = Some(super::fmi2CompletedIntegratorStep);
+                const _: h::fmi2SetTimeTYPE = Some(super::fmi2SetTime);
+                const _: h::fmi2SetContinuousStatesTYPE = Some(super::fmi2SetContinuousStates);
+                const _: h::fmi2GetDerivativesTYPE = Some(super::fmi2GetDerivatives);
+                const _: h::fmi2GetEventIndicatorsTYPE = Some(super::fmi2GetEventIndicators);
+                const _: h::fmi2GetContinuousStatesTYPE = Some(super::fmi2GetContinuousStates);
+                const _: h::fmi2GetNominalsOfContinuousStatesTYPE = Some(super::fmi2GetNominalsOfContinuousStates);
                 const _: h::fmi2DoStepTYPE = Some(super::fmi2DoStep);
                 const _: h::fmi2CancelStepTYPE = Some(super::fmi2CancelStep);
                 const _: h::fmi2GetStatusTYPE = Some(super::fmi2GetStatus);
@@ -639,6 +798,29 @@ macro_rules! export_fmi2 {
                 const _: h::fmi2GetIntegerStatusTYPE = Some(super::fmi2GetIntegerStatus);
                 const _: h::fmi2GetBooleanStatusTYPE = Some(super::fmi2GetBooleanStatus);
                 const _: h::fmi2GetStringStatusTYPE = Some(super::fmi2GetStringStatus);
+
+                /// fmi2NewDiscreteStates takes the runtime's own fmi2EventInfo: its layout
+                /// against the header's.
+                #[test]
+                fn new_discrete_states_matches_the_header() {
+                    use ::std::mem::{align_of, offset_of, size_of};
+                    use $crate::types::fmi2EventInfo as Ours;
+                    assert_eq!(size_of::<Ours>(), size_of::<h::fmi2EventInfo>());
+                    assert_eq!(align_of::<Ours>(), align_of::<h::fmi2EventInfo>());
+                    assert_eq!(offset_of!(Ours, newDiscreteStatesNeeded), offset_of!(h::fmi2EventInfo, newDiscreteStatesNeeded));
+                    assert_eq!(offset_of!(Ours, terminateSimulation), offset_of!(h::fmi2EventInfo, terminateSimulation));
+                    assert_eq!(
+                        offset_of!(Ours, nominalsOfContinuousStatesChanged),
+                        offset_of!(h::fmi2EventInfo, nominalsOfContinuousStatesChanged)
+                    );
+                    assert_eq!(
+                        offset_of!(Ours, valuesOfContinuousStatesChanged),
+                        offset_of!(h::fmi2EventInfo, valuesOfContinuousStatesChanged)
+                    );
+                    assert_eq!(offset_of!(Ours, nextEventTimeDefined), offset_of!(h::fmi2EventInfo, nextEventTimeDefined));
+                    assert_eq!(offset_of!(Ours, nextEventTime), offset_of!(h::fmi2EventInfo, nextEventTime));
+                    let _: unsafe extern "C" fn(h::fmi2Component, *mut Ours) -> h::fmi2Status = super::fmi2NewDiscreteStates;
+                }
 
                 /// fmi2Instantiate takes the runtime's own fmi2CallbackFunctions, so its
                 /// check is on that struct's layout against the header's.

@@ -10,7 +10,7 @@ use super::{check_value_count, guarded, input_slice, into_handle, output_slice, 
 use crate::api::{Api, Call};
 use crate::logging::Logger;
 use crate::types::*;
-use crate::{FmuModel, Instance, Status};
+use crate::{FmuModel, Instance, Interface, Status};
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
@@ -111,8 +111,136 @@ pub unsafe fn instantiate_co_simulation<M: FmuModel>(
     })
 }
 
-/// `fmi3InstantiateModelExchange` and `fmi3InstantiateScheduledExecution`: refused, with
-/// the reason sent to the master's logger.
+/// # Safety
+/// Arguments as in `fmi3InstantiateModelExchange` of the FMI 3.0 standard; pointers may
+/// be NULL. Refused, with the reason logged, unless the model offers Model Exchange in
+/// its FMI 3.0 description.
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn instantiate_model_exchange<M: FmuModel>(
+    expected_token: Option<&str>,
+    instance_name: fmi3String,
+    instantiation_token: fmi3String,
+    resource_path: fmi3String,
+    _visible: bool,
+    logging_on: bool,
+    instance_environment: fmi3InstanceEnvironment,
+    log_message: fmi3LogMessageCallback,
+) -> fmi3Instance {
+    const F: &str = "fmi3InstantiateModelExchange";
+    if !(M::MODEL_EXCHANGE && M::MODEL_EXCHANGE_FMI3) {
+        return instantiate_other::<M>(F, "Model Exchange", instance_environment, log_message);
+    }
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: FMI strings, NULL handled.
+        let name = unsafe { text(instance_name) };
+        let logger = Logger::new_fmi3(
+            log_message,
+            instance_environment,
+            name.as_deref().unwrap_or("(NULL)"),
+            logging_on,
+        );
+        let Some(name) = name else {
+            logger.status(Status::Error, &format!("{F}: instanceName is NULL"));
+            return ptr::null_mut();
+        };
+        // SAFETY: FMI string, NULL handled.
+        let Some(token) = (unsafe { text(instantiation_token) }) else {
+            logger.status(Status::Error, &format!("{F}: instantiationToken is NULL"));
+            return ptr::null_mut();
+        };
+        // SAFETY: FMI string, NULL handled.
+        let resources = unsafe { text(resource_path) };
+        match Instance::<M>::with_interface(
+            API,
+            Interface::ModelExchange,
+            expected_token,
+            &name,
+            &token,
+            resources.as_deref(),
+            logger,
+        ) {
+            Ok(instance) => into_handle(instance),
+            Err(_) => ptr::null_mut(),
+        }
+    }));
+    outcome.unwrap_or_else(|payload| {
+        Logger::new_fmi3(log_message, instance_environment, M::MODEL_IDENTIFIER, true).status(
+            Status::Error,
+            &format!("{F}: internal error (panic: {})", panic_message(&*payload)),
+        );
+        ptr::null_mut()
+    })
+}
+
+/// # Safety
+/// FMI 3.0 contract for `fmi3UpdateDiscreteStates`: six writable out-arguments.
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn update_discrete_states<M: FmuModel>(
+    c: fmi3Instance,
+    discrete_states_need_update: *mut bool,
+    terminate_simulation: *mut bool,
+    nominals_changed: *mut bool,
+    values_changed: *mut bool,
+    next_event_time_defined: *mut bool,
+    next_event_time: *mut f64,
+) -> fmi3Status {
+    const F: &str = "fmi3UpdateDiscreteStates";
+    let flags = [
+        (discrete_states_need_update, "discreteStatesNeedUpdate"),
+        (terminate_simulation, "terminateSimulation"),
+        (nominals_changed, "nominalsOfContinuousStatesChanged"),
+        (values_changed, "valuesOfContinuousStatesChanged"),
+        (next_event_time_defined, "nextEventTimeDefined"),
+    ];
+    let check = || {
+        for (p, argument) in flags {
+            if p.is_null() {
+                return Err(crate::FmiError::NullArgument { function: F, argument });
+            }
+        }
+        if next_event_time.is_null() {
+            return Err(crate::FmiError::NullArgument {
+                function: F,
+                argument: "nextEventTime",
+            });
+        }
+        Ok(())
+    };
+    let write = |info: crate::EventInfo| {
+        // SAFETY: every pointer was checked non-NULL before the call; the master passes
+        // writable out-arguments valid for the call (FMI 3.0 section 3.2.2).
+        unsafe {
+            for (p, _) in flags {
+                *p = false;
+            }
+            *next_event_time_defined = info.next_event_time.is_some();
+            *next_event_time = info.next_event_time.unwrap_or(0.0);
+        }
+    };
+    // SAFETY: forwarded contract.
+    unsafe { super::new_discrete_states::<M>(API, c, F, check, write) }
+}
+
+/// # Safety
+/// FMI 3.0 contract for `fmi3GetNumberOfContinuousStates` / `fmi3GetNumberOfEventIndicators`.
+pub unsafe fn get_number_of<M: FmuModel>(
+    c: fmi3Instance,
+    function: &'static str,
+    states: bool,
+    n: *mut usize,
+) -> fmi3Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        guarded::<M>(API, c, function, |i| {
+            let out = output_slice(n, 1, function, "n")?;
+            out[0] = i.number_of(function, states)?;
+            Ok(Status::Ok)
+        })
+    }
+}
+
+/// `fmi3InstantiateScheduledExecution`, and `fmi3InstantiateModelExchange` of a model
+/// without it: refused, with the reason sent to the master's logger.
 pub fn instantiate_other<M: FmuModel>(
     function: &'static str,
     interface: &'static str,
@@ -278,20 +406,27 @@ macro_rules! export_fmi3 {
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3InstantiateModelExchange(
-                _name: fmi3String,
-                _token: fmi3String,
-                _resources: fmi3String,
-                _visible: fmi3Boolean,
-                _logging_on: fmi3Boolean,
+                name: fmi3String,
+                token: fmi3String,
+                resources: fmi3String,
+                visible: fmi3Boolean,
+                logging_on: fmi3Boolean,
                 environment: fmi3InstanceEnvironment,
                 log_message: fmi3LogMessageCallback,
             ) -> fmi3Instance {
-                fmi3::instantiate_other::<$model>(
-                    "fmi3InstantiateModelExchange",
-                    "Model Exchange",
-                    environment,
-                    log_message,
-                )
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe {
+                    fmi3::instantiate_model_exchange::<$model>(
+                        $expected_token,
+                        name,
+                        token,
+                        resources,
+                        visible,
+                        logging_on,
+                        environment,
+                        log_message,
+                    )
+                }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
@@ -573,8 +708,139 @@ macro_rules! export_fmi3 {
                     )
                 }
             }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3EnterEventMode(c: fmi3Instance) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe { abi::enter_event_mode::<$model>(API, c, "fmi3EnterEventMode") }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
+                c: fmi3Instance,
+                discrete_states_need_update: *mut fmi3Boolean,
+                terminate: *mut fmi3Boolean,
+                nominals_changed: *mut fmi3Boolean,
+                values_changed: *mut fmi3Boolean,
+                next_event_time_defined: *mut fmi3Boolean,
+                next_event_time: *mut fmi3Float64,
+            ) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe {
+                    fmi3::update_discrete_states::<$model>(
+                        c,
+                        discrete_states_need_update,
+                        terminate,
+                        nominals_changed,
+                        values_changed,
+                        next_event_time_defined,
+                        next_event_time,
+                    )
+                }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(c: fmi3Instance) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe { abi::enter_continuous_time_mode::<$model>(API, c, "fmi3EnterContinuousTimeMode") }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3CompletedIntegratorStep(
+                c: fmi3Instance,
+                _no_set_prior: fmi3Boolean,
+                enter_event_mode: *mut fmi3Boolean,
+                terminate: *mut fmi3Boolean,
+            ) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe {
+                    abi::completed_integrator_step::<$model, fmi3Boolean>(
+                        API,
+                        c,
+                        "fmi3CompletedIntegratorStep",
+                        enter_event_mode,
+                        terminate,
+                        |b| b,
+                    )
+                }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3SetTime(c: fmi3Instance, time: fmi3Float64) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe { abi::set_time::<$model>(API, c, "fmi3SetTime", time) }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3SetContinuousStates(
+                c: fmi3Instance,
+                x: *const fmi3Float64,
+                nx: usize,
+            ) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe { abi::set_continuous_states::<$model>(API, c, "fmi3SetContinuousStates", x, nx) }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetContinuousStateDerivatives(
+                c: fmi3Instance,
+                dx: *mut fmi3Float64,
+                nx: usize,
+            ) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe {
+                    abi::get_state_vector::<$model>(
+                        API,
+                        c,
+                        "fmi3GetContinuousStateDerivatives",
+                        abi::StateVector::Derivatives,
+                        dx,
+                        nx,
+                    )
+                }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetEventIndicators(
+                c: fmi3Instance,
+                z: *mut fmi3Float64,
+                n: usize,
+            ) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe { abi::get_event_indicators::<$model>(API, c, "fmi3GetEventIndicators", z, n) }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetContinuousStates(
+                c: fmi3Instance,
+                x: *mut fmi3Float64,
+                nx: usize,
+            ) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe {
+                    abi::get_state_vector::<$model>(API, c, "fmi3GetContinuousStates", abi::StateVector::States, x, nx)
+                }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetNominalsOfContinuousStates(
+                c: fmi3Instance,
+                x: *mut fmi3Float64,
+                nx: usize,
+            ) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe {
+                    abi::get_state_vector::<$model>(
+                        API,
+                        c,
+                        "fmi3GetNominalsOfContinuousStates",
+                        abi::StateVector::Nominals,
+                        x,
+                        nx,
+                    )
+                }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: fmi3Instance, n: *mut usize) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe { fmi3::get_number_of::<$model>(c, "fmi3GetNumberOfEventIndicators", false, n) }
+            }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: fmi3Instance, n: *mut usize) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe { fmi3::get_number_of::<$model>(c, "fmi3GetNumberOfContinuousStates", true, n) }
+            }
             $crate::__fmi3_unsupported!($model;
-                fmi3EnterEventMode() => "hasEventMode is false: the FMU has no Event Mode";
                 fmi3EnterStepMode(
                 ) => "the FMU has no Event Mode (hasEventMode = false): it is in Step Mode after fmi3ExitInitializationMode";
                 fmi3GetClock(
@@ -667,48 +933,7 @@ macro_rules! export_fmi3 {
                     _counters: *const fmi3UInt64,
                     _resolutions: *const fmi3UInt64,
                 ) => "the FMU has no clocks";
-                fmi3EvaluateDiscreteStates() => "hasEventMode is false: discrete states are updated within fmi3DoStep";
-                fmi3UpdateDiscreteStates(
-                    _discrete_states_need_update: *mut fmi3Boolean,
-                    _terminate: *mut fmi3Boolean,
-                    _nominals_changed: *mut fmi3Boolean,
-                    _values_changed: *mut fmi3Boolean,
-                    _next_event_time_defined: *mut fmi3Boolean,
-                    _next_event_time: *mut fmi3Float64,
-                ) => "hasEventMode is false: discrete states are updated within fmi3DoStep";
-                fmi3EnterContinuousTimeMode() => "Model Exchange is not implemented; this is a Co-Simulation FMU";
-                fmi3CompletedIntegratorStep(
-                    _no_set_prior: fmi3Boolean,
-                    _enter_event_mode: *mut fmi3Boolean,
-                    _terminate: *mut fmi3Boolean,
-                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
-                fmi3SetTime(_time: fmi3Float64) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
-                fmi3SetContinuousStates(
-                    _states: *const fmi3Float64,
-                    _n: usize,
-                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
-                fmi3GetContinuousStateDerivatives(
-                    _derivatives: *mut fmi3Float64,
-                    _n: usize,
-                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
-                fmi3GetEventIndicators(
-                    _indicators: *mut fmi3Float64,
-                    _n: usize,
-                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
-                fmi3GetContinuousStates(
-                    _states: *mut fmi3Float64,
-                    _n: usize,
-                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
-                fmi3GetNominalsOfContinuousStates(
-                    _nominals: *mut fmi3Float64,
-                    _n: usize,
-                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
-                fmi3GetNumberOfEventIndicators(
-                    _n: *mut usize,
-                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
-                fmi3GetNumberOfContinuousStates(
-                    _n: *mut usize,
-                ) => "Model Exchange is not implemented; this is a Co-Simulation FMU";
+                fmi3EvaluateDiscreteStates() => "providesEvaluateDiscreteStates is false; Co-Simulation updates discrete states within fmi3DoStep";
                 fmi3GetOutputDerivatives(
                     _vr: *const fmi3ValueReference,
                     _n: usize,

@@ -7,7 +7,7 @@ pub mod fmi2;
 pub mod fmi3;
 
 use crate::api::{Api, Call};
-use crate::{FmiError, FmuModel, Instance, Status, ValueType};
+use crate::{EventInfo, FmiError, FmuModel, Instance, Status, ValueType};
 use std::ffi::{c_char, c_uint, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
@@ -517,4 +517,142 @@ pub unsafe fn deserialize_fmu_state<M: FmuModel>(
 pub unsafe fn unsupported<M: FmuModel>(api: Api, c: *mut c_void, function: &'static str, why: &'static str) -> c_uint {
     // SAFETY: forwarded contract.
     unsafe { guarded::<M>(api, c, function, |i| i.unsupported(function, why)) }
+}
+
+// Model Exchange: the calls whose C signatures agree between FMI 2.0 and FMI 3.0 up to
+// the names of their types, each given the name of its version's function.
+
+/// # Safety
+/// `c` is NULL or a live instance of `M` created through `api`.
+pub unsafe fn set_time<M: FmuModel>(api: Api, c: *mut c_void, function: &'static str, time: f64) -> c_uint {
+    // SAFETY: forwarded contract.
+    unsafe { guarded::<M>(api, c, function, |i| i.set_time(function, time)) }
+}
+
+/// # Safety
+/// The contract of `fmi2SetContinuousStates` / `fmi3SetContinuousStates`.
+pub unsafe fn set_continuous_states<M: FmuModel>(
+    api: Api,
+    c: *mut c_void,
+    function: &'static str,
+    x: *const f64,
+    nx: usize,
+) -> c_uint {
+    // SAFETY: forwarded contract.
+    unsafe {
+        guarded::<M>(api, c, function, |i| {
+            i.set_continuous_states(function, input_slice(x, nx, function, "x")?)
+        })
+    }
+}
+
+/// Which of the state-vector getters of Model Exchange.
+#[derive(Clone, Copy)]
+pub enum StateVector {
+    States,
+    Derivatives,
+    Nominals,
+}
+
+/// # Safety
+/// The contract of `fmi2GetContinuousStates`, `fmi2GetDerivatives`,
+/// `fmi2GetNominalsOfContinuousStates` and their FMI 3.0 counterparts.
+pub unsafe fn get_state_vector<M: FmuModel>(
+    api: Api,
+    c: *mut c_void,
+    function: &'static str,
+    which: StateVector,
+    x: *mut f64,
+    nx: usize,
+) -> c_uint {
+    // SAFETY: forwarded contract.
+    unsafe {
+        guarded::<M>(api, c, function, |i| {
+            let out = output_slice(x, nx, function, "x")?;
+            match which {
+                StateVector::States => i.get_continuous_states(function, out),
+                StateVector::Derivatives => i.get_derivatives(function, out),
+                StateVector::Nominals => i.get_nominals(function, out),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// The contract of `fmi2GetEventIndicators` / `fmi3GetEventIndicators`.
+pub unsafe fn get_event_indicators<M: FmuModel>(
+    api: Api,
+    c: *mut c_void,
+    function: &'static str,
+    z: *mut f64,
+    n: usize,
+) -> c_uint {
+    // SAFETY: forwarded contract.
+    unsafe {
+        guarded::<M>(api, c, function, |i| {
+            output_slice(z, n, function, "eventIndicators")?;
+            i.get_event_indicators(function, n)
+        })
+    }
+}
+
+/// # Safety
+/// `c` is NULL or a live instance of `M` created through `api`.
+pub unsafe fn enter_event_mode<M: FmuModel>(api: Api, c: *mut c_void, function: &'static str) -> c_uint {
+    // SAFETY: forwarded contract.
+    unsafe { guarded::<M>(api, c, function, |i| i.enter_event_mode(function)) }
+}
+
+/// # Safety
+/// `c` is NULL or a live instance of `M` created through `api`.
+pub unsafe fn enter_continuous_time_mode<M: FmuModel>(api: Api, c: *mut c_void, function: &'static str) -> c_uint {
+    // SAFETY: forwarded contract.
+    unsafe { guarded::<M>(api, c, function, |i| i.enter_continuous_time_mode(function)) }
+}
+
+/// One event iteration; `write` stores the answer in the version's out-arguments, which it
+/// has checked (a NULL one is refused before the model is touched).
+///
+/// # Safety
+/// `c` is NULL or a live instance of `M` created through `api`.
+pub unsafe fn new_discrete_states<M: FmuModel>(
+    api: Api,
+    c: *mut c_void,
+    function: &'static str,
+    check: impl FnOnce() -> Result<(), FmiError>,
+    write: impl FnOnce(EventInfo),
+) -> c_uint {
+    // SAFETY: forwarded contract.
+    unsafe {
+        guarded::<M>(api, c, function, |i| {
+            check()?;
+            let (status, info) = i.new_discrete_states(function)?;
+            write(info);
+            Ok(status)
+        })
+    }
+}
+
+/// # Safety
+/// The contract of `fmi2CompletedIntegratorStep` / `fmi3CompletedIntegratorStep`: two
+/// writable flags of the version's Boolean type `B`.
+pub unsafe fn completed_integrator_step<M: FmuModel, B: Copy>(
+    api: Api,
+    c: *mut c_void,
+    function: &'static str,
+    enter_event_mode: *mut B,
+    terminate: *mut B,
+    to_c: fn(bool) -> B,
+) -> c_uint {
+    // SAFETY: forwarded contract.
+    unsafe {
+        guarded::<M>(api, c, function, |i| {
+            let event = output_slice(enter_event_mode, 1, function, "enterEventMode")?;
+            let stop = output_slice(terminate, 1, function, "terminateSimulation")?;
+            let (status, e, t) = i.completed_integrator_step(function)?;
+            event[0] = to_c(e);
+            stop[0] = to_c(t);
+            Ok(status)
+        })
+    }
 }

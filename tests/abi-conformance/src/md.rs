@@ -57,6 +57,8 @@ pub struct ModelDescription {
     /// The GUID (FMI 2.0) or the instantiationToken (FMI 3.0).
     pub guid: String,
     pub model_identifier: String,
+    /// Whether the description offers Model Exchange beside Co-Simulation.
+    pub model_exchange: bool,
     pub variables: Vec<Variable>,
     by_name: HashMap<String, usize>,
 }
@@ -106,6 +108,7 @@ impl ModelDescription {
         let mut fmi_version = None;
         let mut guid = None;
         let mut model_identifier = None;
+        let mut model_exchange = false;
         let mut variables = Vec::new();
         let mut open: Option<HashMap<String, String>> = None;
         loop {
@@ -138,6 +141,7 @@ impl ModelDescription {
                     guid = a.remove(token);
                 }
                 b"CoSimulation" => model_identifier = attributes(&e)?.remove("modelIdentifier"),
+                b"ModelExchange" => model_exchange = true,
                 b"ScalarVariable" if !fmi3 => open = Some(attributes(&e)?),
                 tag @ (b"Real" | b"Integer" | b"Boolean" | b"String" | b"Enumeration") if !fmi3 => {
                     let Some(sv) = open.take() else { continue };
@@ -180,6 +184,7 @@ impl ModelDescription {
             fmi_version: fmi_version.ok_or("no fmiVersion attribute")?,
             guid: guid.ok_or("no guid / instantiationToken attribute")?,
             model_identifier: model_identifier.ok_or("no CoSimulation element")?,
+            model_exchange,
             variables,
             by_name,
         })

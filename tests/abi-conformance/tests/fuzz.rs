@@ -439,7 +439,9 @@ fn instantiate(r: &mut Runner<Fmu>, args: &InstantiateArgs) -> Result<(), TestCa
         visible: false,
         logging_on: args.logging_on,
     };
-    let must_fail = !matches!(args.guid, GuidArg::Valid) || args.fmu_type != h::fmi2Type_fmi2CoSimulation;
+    let offered = args.fmu_type == h::fmi2Type_fmi2CoSimulation
+        || (args.fmu_type == h::fmi2Type_fmi2ModelExchange && r.fmu.md.model_exchange);
+    let must_fail = !matches!(args.guid, GuidArg::Valid) || !offered;
     match r.fmu.instantiate_with(&options) {
         Ok(inst) => {
             prop_assert!(!must_fail, "{}: instantiated with {args:?}", r.fmu.model_identifier);

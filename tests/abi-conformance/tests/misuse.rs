@@ -452,16 +452,24 @@ fn setup_experiment_with_inconsistent_times_is_refused() {
 }
 
 #[test]
-fn instantiate_for_model_exchange_returns_null_and_logs() {
+fn instantiate_for_model_exchange_is_accepted_only_where_the_description_offers_it() {
     for fmu in both() {
         let mut options = fmu.options("model exchange");
         options.fmu_type = h::fmi2Type_fmi2ModelExchange;
-        assert_instantiation_refused(
-            fmu,
-            fmu.instantiate_with(&options),
-            &["fmi2Instantiate", "Co-Simulation"],
-            "fmuType ModelExchange",
-        );
+        if fmu.md.model_exchange {
+            assert!(
+                fmu.instantiate_with(&options).is_ok(),
+                "{}: declares Model Exchange and refused fmuType ModelExchange",
+                fmu.model_identifier
+            );
+        } else {
+            assert_instantiation_refused(
+                fmu,
+                fmu.instantiate_with(&options),
+                &["fmi2Instantiate", "Co-Simulation"],
+                "fmuType ModelExchange",
+            );
+        }
         options.fmu_type = 77;
         assert_instantiation_refused(
             fmu,

@@ -1,0 +1,178 @@
+//! The plant through the runtime's Model Exchange interface: the state machine, the state
+//! vector, time events, and the dependencies of ModelStructure against the model itself.
+
+use fmi_runtime::model_description::Causality;
+use fmi_runtime::{Api, Instance, Interface, Logger, MachineState};
+use fmu_plant::{PlantFmu, STATES};
+
+fn vr(name: &str) -> u32 {
+    fmi_runtime::describe::<PlantFmu>()
+        .variable(name)
+        .unwrap_or_else(|| panic!("{name}"))
+        .value_reference
+}
+
+/// An instance in Continuous-Time Mode at t = 0 with the road given by `road_source`.
+fn continuous_instance(road_source: i32) -> Instance<PlantFmu> {
+    let token = Instance::<PlantFmu>::expected_guid();
+    let mut i = Instance::<PlantFmu>::with_interface(
+        Api::Fmi2,
+        Interface::ModelExchange,
+        None,
+        "me",
+        &token,
+        None,
+        Logger::new(None, std::ptr::null_mut(), "me", false),
+    )
+    .expect("instantiate");
+    i.setup_experiment(None, 0.0, None).unwrap();
+    i.set(&[vr("road.source")], &[road_source]).unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    assert_eq!(i.state(), MachineState::EventMode);
+    i.new_discrete_states("fmi2NewDiscreteStates").unwrap();
+    i.enter_continuous_time_mode("fmi2EnterContinuousTimeMode").unwrap();
+    i
+}
+
+/// A deterministic spread of states: centimetres, milliradians and tenths of m/s.
+fn state(seed: u64) -> [f64; STATES] {
+    let mut s = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+    std::array::from_fn(|k| {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        let u = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        if k < 7 {
+            0.04 * u
+        } else {
+            0.6 * u
+        }
+    })
+}
+
+#[test]
+fn the_declared_dependencies_are_exactly_those_the_model_has() {
+    let md = fmi_runtime::describe::<PlantFmu>();
+    let unknowns: Vec<_> = md
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::Output || v.derivative.is_some())
+        .collect();
+    let states: Vec<String> = (0..STATES).map(vehicle_model::names::state).collect();
+    let knowns: Vec<_> = md
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::Input || states.contains(&v.name))
+        .collect();
+    let mut i = continuous_instance(1);
+    let unknown_refs: Vec<u32> = unknowns.iter().map(|v| v.value_reference).collect();
+    for seed in 1..=3 {
+        let x = state(seed);
+        let u: Vec<f64> = (0..12).map(|k| 1e3 * (k as f64 - 5.5) / (seed as f64)).collect();
+        let evaluate = |i: &mut Instance<PlantFmu>, x: &[f64; STATES], u: &[f64]| {
+            i.set_continuous_states("fmi2SetContinuousStates", x).unwrap();
+            let inputs: Vec<u32> = (1..=12).collect();
+            i.set(&inputs, &u.iter().map(|v| v * 1e-5).collect::<Vec<_>>()).unwrap();
+            i.set(&[1, 2, 3, 4], &u[..4]).unwrap();
+            let mut out = vec![0.0; unknown_refs.len()];
+            i.get(&unknown_refs, &mut out).unwrap();
+            out
+        };
+        let base = evaluate(&mut i, &x, &u);
+        for known in &knowns {
+            let (mut xp, mut up) = (x, u.clone());
+            let h = if let Some(k) = states.iter().position(|s| *s == known.name) {
+                let h = 1e-4 * x[k].abs().max(1e-3);
+                xp[k] += h;
+                h
+            } else {
+                let k = known.value_reference as usize - 1;
+                let h = 1e-4 * u[k].abs().max(1.0);
+                up[k] += h;
+                h
+            };
+            let moved = evaluate(&mut i, &xp, &up);
+            for (n, v) in unknowns.iter().enumerate() {
+                let declared = v.dependencies.contains(&known.name);
+                let changed = (moved[n] - base[n]).abs() > 1e-12 * (1.0 + base[n].abs()) * (1.0 + h);
+                assert_eq!(
+                    declared,
+                    changed,
+                    "{} against {}: declared {declared}, measured a change of {}",
+                    v.name,
+                    known.name,
+                    moved[n] - base[n]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn states_round_trip_and_derivatives_follow_them() {
+    let mut i = continuous_instance(0);
+    let x = state(7);
+    i.set_continuous_states("fmi2SetContinuousStates", &x).unwrap();
+    let mut back = [0.0; STATES];
+    i.get_continuous_states("fmi2GetContinuousStates", &mut back).unwrap();
+    assert_eq!(back, x);
+    let mut dx = [0.0; STATES];
+    i.get_derivatives("fmi2GetDerivatives", &mut dx).unwrap();
+    assert_eq!(&dx[..7], &x[7..], "the position derivatives are the rates");
+    // The der() variables and the accelerations are the same numbers.
+    let mut az = [0.0; 2];
+    i.get(&[vr("body.az"), vr("der(body.vz)")], &mut az).unwrap();
+    assert_eq!((az[0], az[1]), (dx[7], dx[7]));
+}
+
+#[test]
+fn wrong_sizes_modes_and_values_are_refused_and_change_nothing() {
+    let mut i = continuous_instance(0);
+    let x = state(3);
+    i.set_continuous_states("fmi2SetContinuousStates", &x).unwrap();
+    let e = i
+        .set_continuous_states("fmi2SetContinuousStates", &x[..13])
+        .unwrap_err();
+    assert!(e.to_string().contains("nx = 13, but HeavyVehicle7Dof has 14"), "{e}");
+    let mut bad = x;
+    bad[4] = f64::NAN;
+    let e = i.set_continuous_states("fmi2SetContinuousStates", &bad).unwrap_err();
+    assert!(e.to_string().contains("wheel[2].z"), "{e}");
+    let mut back = [0.0; STATES];
+    i.get_continuous_states("fmi2GetContinuousStates", &mut back).unwrap();
+    assert_eq!(back, x, "a refused call keeps the states");
+    assert!(i.get_event_indicators("fmi2GetEventIndicators", 1).is_err());
+    assert!(
+        i.new_discrete_states("fmi2NewDiscreteStates").is_err(),
+        "not in Continuous-Time Mode"
+    );
+    assert!(i.do_step(0.0, 1e-3).is_err(), "a Co-Simulation call");
+    assert!(
+        i.set(&[vr("road.source")], &[1]).is_err(),
+        "only continuous inputs in Continuous-Time Mode"
+    );
+    // Out of the model's domain: a Discard, which a solver answers with a smaller step.
+    let mut far = x;
+    far[1] = 2.0;
+    i.set_continuous_states("fmi2SetContinuousStates", &far).unwrap();
+    let mut dx = [0.0; STATES];
+    assert_eq!(
+        i.get_derivatives("fmi2GetDerivatives", &mut dx).unwrap(),
+        fmi_runtime::Status::Discard
+    );
+}
+
+#[test]
+fn events_come_at_the_road_grid_and_the_load_time() {
+    let mut i = continuous_instance(0);
+    i.set_time("fmi2SetTime", 0.0004).unwrap();
+    i.enter_event_mode("fmi2EnterEventMode").unwrap();
+    let (_, info) = i.new_discrete_states("fmi2NewDiscreteStates").unwrap();
+    let next = info.next_event_time.expect("a next event");
+    assert!((next - 0.001).abs() < 1e-15, "{next}");
+    let mut ext = continuous_instance(1);
+    ext.enter_event_mode("fmi2EnterEventMode").unwrap();
+    let (_, info) = ext.new_discrete_states("fmi2NewDiscreteStates").unwrap();
+    assert_eq!(info.next_event_time, None, "external road, load already acting");
+}

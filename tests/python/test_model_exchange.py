@@ -1,0 +1,170 @@
+"""HeavyVehicle7Dof as a Model Exchange FMU through fmpy: the description, fmpy's CVode
+and Euler solvers against the Co-Simulation plant, time events, FMU state, and the
+controller that stays Co-Simulation only. Short runs."""
+
+import ctypes
+import zipfile
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Model
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from fmu_helpers import CONTROLLER_FMU, PLANT_FMU, Unzipped
+
+STATES = ["body.z", "body.pitch", "body.roll"] + [f"wheel[{i}].z" for i in range(1, 5)] + [
+    "body.vz", "body.pitchRate", "body.rollRate"] + [f"wheel[{i}].vz" for i in range(1, 5)]
+ACCELERATIONS = ["body.az", "body.pitchAcc", "body.rollAcc"]
+OUTPUT = 1e-3
+
+
+def ptr(a):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def vector(call, n=14):
+    """A getter of fmpy's FMU2Model (array, size) into a fresh array."""
+    out = np.zeros(n)
+    call(ptr(out), n)
+    return out
+
+pytestmark = pytest.mark.skipif(not PLANT_FMU.is_file(), reason="dist/*.fmu not built")
+
+
+def on_output_grid(result, interval=OUTPUT):
+    """One row per output time: fmpy records the left and right limits at events, and
+    the rear wheels' kinks fall a few 1e-13 s off the front grid."""
+    k = np.round(result["time"] / interval).astype(int)
+    on = np.isclose(result["time"], k * interval, atol=1e-9)
+    result, k = result[on], k[on]
+    return result[np.r_[k[1:] != k[:-1], True]]
+
+
+def rms(x):
+    return float(np.sqrt(np.mean(np.asarray(x) ** 2)))
+
+
+def test_the_description_offers_model_exchange_with_14_states():
+    assert validate_fmu(str(PLANT_FMU)) == []
+    md = read_model_description(str(PLANT_FMU))
+    assert md.modelExchange is not None and md.coSimulation is not None
+    assert md.modelExchange.modelIdentifier == md.coSimulation.modelIdentifier
+    assert md.numberOfEventIndicators == 0
+    states = [d.variable.derivative.name for d in md.derivatives]
+    assert states == STATES
+    assert [d.variable.name for d in md.derivatives] == [f"der({s})" for s in STATES]
+    # der(body.z) is body.vz, and body.az has the actuators' feedthrough.
+    first = md.derivatives[0]
+    assert [d.name for d in first.dependencies] == ["body.vz"]
+    assert first.dependenciesKind == ["constant"]
+    az = next(o for o in md.outputs if o.variable.name == "body.az")
+    assert {f"actuator[{i}].force" for i in range(1, 5)} <= {d.name for d in az.dependencies}
+    assert not any(d.name.startswith("actuator") for o in md.outputs if o.variable.name == "body.z"
+                   for d in o.dependencies)
+
+
+def test_the_controller_stays_co_simulation_only():
+    with zipfile.ZipFile(CONTROLLER_FMU) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    assert root.find("ModelExchange") is None and root.find("CoSimulation") is not None
+    md = read_model_description(str(CONTROLLER_FMU))
+    unzipped = Unzipped.open(CONTROLLER_FMU)
+    try:
+        model = FMU2Model(guid=md.guid, unzipDirectory=unzipped.directory,
+                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName="me")
+        with pytest.raises(Exception):
+            model.instantiate()
+    finally:
+        unzipped.remove()
+
+
+@pytest.fixture(scope="module")
+def co_simulation():
+    """The CS plant at a fine internal step, the reference of both solvers."""
+    return simulate_fmu(str(PLANT_FMU), fmi_type="CoSimulation", stop_time=0.5, output_interval=OUTPUT,
+                        start_values={"solver.step": 1e-5}, output=ACCELERATIONS + STATES)
+
+
+def test_cvode_agrees_with_the_co_simulation_plant(co_simulation):
+    me = on_output_grid(simulate_fmu(str(PLANT_FMU), fmi_type="ModelExchange", solver="CVode", stop_time=0.5,
+                                     output_interval=OUTPUT, relative_tolerance=1e-9,
+                                     output=ACCELERATIONS + STATES))
+    assert len(me) == len(co_simulation)
+    np.testing.assert_allclose(me["time"], co_simulation["time"], atol=1e-12)
+    for name in ACCELERATIONS:
+        reference = rms(co_simulation[name])
+        assert abs(rms(me[name]) - reference) <= 1e-3 * reference, name
+        assert np.max(np.abs(me[name] - co_simulation[name])) <= 1e-4 * reference, name
+    assert np.max(np.abs(me["body.z"] - co_simulation["body.z"])) < 1e-8
+
+
+def test_fmpy_euler_runs_and_converges_to_the_same_plant(co_simulation):
+    me = on_output_grid(simulate_fmu(str(PLANT_FMU), fmi_type="ModelExchange", solver="Euler", stop_time=0.5,
+                                     step_size=1e-5, output_interval=OUTPUT, output=ACCELERATIONS))
+    assert len(me) == len(co_simulation)
+    for name in ACCELERATIONS:
+        reference = rms(co_simulation[name])
+        # First order at 10 µs: within a few per mille.
+        assert abs(rms(me[name]) - reference) <= 5e-3 * reference, name
+
+
+@pytest.fixture()
+def model():
+    md = read_model_description(str(PLANT_FMU))
+    unzipped = Unzipped.open(PLANT_FMU)
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=unzipped.directory,
+                    modelIdentifier=md.modelExchange.modelIdentifier, instanceName="plant")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    yield fmu, vr
+    fmu.terminate()
+    fmu.freeInstance()
+    unzipped.remove()
+
+
+def test_time_events_are_the_road_grid_and_states_round_trip(model):
+    fmu, vr = model
+    fmu.setReal([vr["load.time"]], [0.0025])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    info = fmu.newDiscreteStates()
+    assert info[4] and info[5] == pytest.approx(0.001, abs=1e-15)
+    fmu.enterContinuousTimeMode()
+    x = np.linspace(-0.01, 0.01, 14)
+    fmu.setTime(0.0021)
+    fmu.setContinuousStates(ptr(x), 14)
+    assert np.array_equal(vector(fmu.getContinuousStates), x)
+    dx = vector(fmu.getDerivatives)
+    assert np.array_equal(dx[:7], x[7:]), "a position's derivative is its rate"
+    assert fmu.getReal([vr["der(body.vz)"]]) == fmu.getReal([vr["body.az"]])
+    fmu.enterEventMode()
+    info = fmu.newDiscreteStates()
+    assert info[5] == pytest.approx(0.0025, abs=1e-15), "the load step comes before the next grid point"
+    # An FMU state taken in Event Mode gives the same derivatives back.
+    state = fmu.getFMUstate()
+    fmu.enterContinuousTimeMode()
+    fmu.setTime(0.0024)
+    fmu.setFMUstate(state)
+    assert np.array_equal(vector(fmu.getDerivatives), dx)
+    fmu.freeFMUstate(state)
+
+
+def test_misuse_is_refused(model):
+    fmu, vr = model
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        fmu.setContinuousStates(ptr(np.zeros(14)), 14)
+    fmu.newDiscreteStates()
+    fmu.enterContinuousTimeMode()
+    with pytest.raises(FMICallException):
+        vector(fmu.getDerivatives, 13)
+    bad = np.zeros(14)
+    bad[3] = np.nan
+    with pytest.raises(FMICallException):
+        fmu.setContinuousStates(ptr(bad), 14)
+    assert np.array_equal(vector(fmu.getContinuousStates), np.zeros(14))

@@ -1,0 +1,129 @@
+//! The plant as an ODE for an outside solver ([`Plant::evaluate`], what FMI Model Exchange
+//! calls): the same right-hand side the fixed-step solver of [`Plant::step`] integrates, a
+//! road that is a function of time, and time events where the road has kinks.
+
+use vehicle_model::{ContinuousCache, Plant, PlantOutputs, PlantParams, RoadPoint, RoadSource};
+
+const NO_ROAD: [RoadPoint; 4] = [RoadPoint { z: 0.0, vz: 0.0 }; 4];
+
+/// Classic RK4 on the ODE from `t0` to `t1`, stopping at every time event as a Model
+/// Exchange master does, with steps of at most `h` between events.
+fn integrate_as_a_master(plant: &Plant, forces: [f64; 4], t1: f64, h: f64) -> ([f64; 14], usize) {
+    let mut cache = ContinuousCache::default();
+    let mut o = PlantOutputs::default();
+    let mut x = [0.0; 14];
+    let mut t = plant.time();
+    let mut event = t;
+    let mut events = 0;
+    let mut f = |t: f64, event: f64, x: &[f64; 14]| {
+        plant
+            .evaluate(&mut cache, t, event, x, &forces, &NO_ROAD, &mut o)
+            .expect("finite, bounded states")
+    };
+    while t < t1 {
+        let stop = plant.next_time_event(event).map_or(t1, |e| e.min(t1));
+        while t < stop {
+            let hs = (stop - t).min(h);
+            let hs = if stop - (t + hs) < 1e-12 { stop - t } else { hs };
+            let k1 = f(t, event, &x);
+            let add = |a: f64, k: &[f64; 14]| -> [f64; 14] { std::array::from_fn(|i| x[i] + a * k[i]) };
+            let k2 = f(t + 0.5 * hs, event, &add(0.5 * hs, &k1));
+            let k3 = f(t + 0.5 * hs, event, &add(0.5 * hs, &k2));
+            let k4 = f(t + hs, event, &add(hs, &k3));
+            x = std::array::from_fn(|i| x[i] + hs / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]));
+            t = if stop - (t + hs) < 1e-12 { stop } else { t + hs };
+        }
+        event = t;
+        events += 1;
+    }
+    (x, events)
+}
+
+fn plant(p: PlantParams) -> Plant {
+    Plant::new(p).expect("valid parameters")
+}
+
+#[test]
+fn the_ode_stepped_between_its_events_is_the_fixed_step_plant() {
+    for source in [RoadSource::Generator, RoadSource::Profile] {
+        let mut p = PlantParams::default();
+        p.road.source = source;
+        p.road.profile.start = 1.0;
+        p.load.time = 0.2505;
+        p.solver.step = 1e-4;
+        let forces = [1e3, -2e3, 500.0, 0.0];
+        let mut cs = plant(p.clone());
+        for _ in 0..600 {
+            cs.step(1e-3, &forces, &NO_ROAD).expect("step");
+        }
+        let (x, events) = integrate_as_a_master(&plant(p), forces, 0.6, 1e-4);
+        // The 599 grid points inside, the load step and the end.
+        assert_eq!(events, 601, "{source:?}");
+        let reference = cs.state();
+        for k in 0..14 {
+            let scale = reference[k].abs().max(1e-6);
+            assert!(
+                (x[k] - reference[k]).abs() <= 1e-9 * scale,
+                "{source:?} state {k}: {} against {}",
+                x[k],
+                reference[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn events_are_the_grid_points_and_the_load_time() {
+    let mut p = PlantParams::default();
+    p.load.time = 0.0105;
+    let pl = plant(p.clone());
+    assert!((pl.next_time_event(0.0).unwrap() - 0.001).abs() < 1e-15);
+    assert!((pl.next_time_event(0.0102).unwrap() - 0.0105).abs() < 1e-15);
+    // A kink within 1e-3 grid steps of the time is the event being handled.
+    assert!((pl.next_time_event(0.011 - 1e-9).unwrap() - 0.012).abs() < 1e-15);
+    p.road.source = RoadSource::External;
+    assert_eq!(plant(p.clone()).next_time_event(0.0), Some(0.0105));
+    assert_eq!(plant(p).next_time_event(0.0105), None);
+}
+
+#[test]
+fn a_time_on_a_kink_belongs_to_the_side_the_last_event_entered() {
+    let pl = plant(PlantParams::default());
+    let mut cache = ContinuousCache::default();
+    let mut o = PlantOutputs::default();
+    let x = [0.0; 14];
+    let mut road_at = |t: f64, event: f64| {
+        pl.evaluate(&mut cache, t, event, &x, &[0.0; 4], &NO_ROAD, &mut o)
+            .expect("evaluate");
+        o.road
+    };
+    let before = road_at(0.002, 0.001);
+    let after = road_at(0.002, 0.002);
+    assert_eq!(before[0].z, after[0].z, "the road is continuous");
+    assert_ne!(before[0].vz, after[0].vz, "its rate jumps");
+    // Any order: the same t and event give the same road.
+    let later = road_at(1.5, 1.5);
+    assert_eq!(road_at(0.002, 0.001), before);
+    assert_eq!(road_at(1.5, 1.5), later);
+}
+
+#[test]
+fn bad_states_and_inputs_are_named() {
+    let mut p = PlantParams::default();
+    p.road.source = RoadSource::External;
+    let pl = plant(p);
+    let mut cache = ContinuousCache::default();
+    let mut o = PlantOutputs::default();
+    let mut x = [0.0; 14];
+    x[9] = f64::NAN;
+    let e = pl
+        .evaluate(&mut cache, 0.0, 0.0, &x, &[0.0; 4], &NO_ROAD, &mut o)
+        .expect_err("NaN state");
+    assert!(e.to_string().contains("body.rollRate"), "{e}");
+    let mut road = NO_ROAD;
+    road[2].vz = f64::INFINITY;
+    let e = pl
+        .evaluate(&mut cache, 0.0, 0.0, &[0.0; 14], &[0.0; 4], &road, &mut o)
+        .expect_err("infinite road");
+    assert!(e.to_string().contains("roadInput[3].vz"), "{e}");
+}
