@@ -39,6 +39,9 @@ EXTERNAL_COLORS = ("tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:oli
 #: the figures' folder beside report.md (results) and beside docs/suite.md
 FIGURES = "figures"
 DOCS_FIGURES = "suite"
+#: hand-kept or generated sections of docs/suite.md's discussion, one markdown file each, beside
+#: suite.md (links relative to it); the suite reprints them after the score, in name order
+DOCS_DISCUSSION = "suite-discussion"
 
 
 def color_of(key: str, keys: Sequence[str]) -> str:
@@ -278,7 +281,7 @@ def _rel(target: Path, start: Path) -> str:
 
 def render(results: pd.DataFrame, per_scenario: pd.DataFrame, normalised: pd.DataFrame, best: pd.DataFrame,
            scenarios: Sequence[Scenario], controllers: Sequence[Any], meta: dict, figures: dict[str, str],
-           readme: str, data_note: str) -> str:
+           readme: str, data_note: str, discussion: Sequence[str] = ()) -> str:
     keys = [c.key for c in controllers]
     label = {c.key: c.label for c in controllers}
     metric_table = per_scenario.set_index(["scenario", "controller"])
@@ -352,6 +355,8 @@ def render(results: pd.DataFrame, per_scenario: pd.DataFrame, normalised: pd.Dat
     out += ["By scenario group (geometric means of the ratios to passive):", ""]
     out += [md_table(["group", "controller"] + [sm.METRICS[k].short for k in sm.HEADLINE], by_group), ""]
     out += [f"![heat map]({figures['heatmap']})", ""]
+    if discussion:
+        out += ["## Discussion", ""] + [part.strip() + "\n" for part in discussion]
 
     if why_not:
         out += ["## Not applicable", "",
@@ -434,6 +439,11 @@ def render(results: pd.DataFrame, per_scenario: pd.DataFrame, normalised: pd.Dat
     return "\n".join(out) + "\n"
 
 
+def discussion_sections(docs: Path) -> list[str]:
+    """The texts of ``docs/suite-discussion/*.md``, in name order (none if the folder is absent)."""
+    return [p.read_text() for p in sorted((docs / DOCS_DISCUSSION).glob("*.md"))]
+
+
 def write_all(results: pd.DataFrame, scenarios: Sequence[Scenario], controllers: Sequence[Any], meta: dict,
               out: Path, docs: Path | None = None) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
@@ -465,7 +475,7 @@ def write_all(results: pd.DataFrame, scenarios: Sequence[Scenario], controllers:
                 "README); the tables and series are in its `--out` folder.")
         text = render(results, per_scenario, normalised, best, scenarios, controllers, meta,
                       {k: f"{DOCS_FIGURES}/{p.name}" for k, p in docs_figs.items()},
-                      _rel(readme, docs) + "#interface", note)
+                      _rel(readme, docs) + "#interface", note, discussion_sections(docs))
         (docs / "suite.md").write_text(text)
         written.append(docs / "suite.md")
     return written
