@@ -21,10 +21,12 @@ gains) and CBC with twice those gains. A run is one task on dask.distributed (a
 LocalCluster by default, ``--scheduler ADDRESS`` for an existing one) that runs the
 native runner ``cosim-run`` through ``sweep.run_native`` and computes the paper
 study's metrics (``study.compute_metrics``) plus the hardening fraction from the
-runner's CSV. Each finished run is saved in ``OUT/cache/KEY.json``, KEY a hash of
+runner's CSV. Each finished run is saved in ``OUT/cache/KEY.json`` by the client as it
+arrives (the workers write nothing of the client's: ``cluster``), KEY a hash of
 everything the run depends on (its start values, the run length and the FMUs'
-contents), so a rerun with the same arguments, or an interrupted one, computes only
-what is missing. The run table (``OUT/runs.parquet``) is what every figure and number
+contents), so a rerun with the same arguments, or an interrupted one (the scheduler
+gone, no worker left), computes only what is missing. The run table
+(``OUT/runs.parquet``) is what every figure and number
 of the report (``sensitivity_report``) is computed from.
 
 Exit codes: 0 all runs fine, 1 an error before the runs or some run failed (the table
@@ -49,6 +51,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from . import cluster
 from . import names as N
 from . import sweep
 from .options import positive_int
@@ -331,22 +334,35 @@ def cache_path(cache: Path, key: str) -> Path:
     return cache / f"{key}.json"
 
 
-def run_task(run: Run, settings: sweep.RunSettings, cache: str) -> dict[str, Any]:
-    """One run on a worker; a finished run is saved in the cache before it is returned, so
-    that an interrupted study keeps it. Never raises for a failing run (``error``)."""
+def run_task(run: Run, settings: sweep.RunSettings) -> dict[str, Any]:
+    """One run; never raises for a failing run (``error``)."""
     t0 = time.perf_counter()
     read = partial(csv_metrics, duration=settings.duration, step=settings.step, load_ratio=run.load_ratio,
                    load_x=run.load_x, load_y=run.load_y)
     res = sweep.run_native(settings, run.start_values, f"cfabc-sensitivity-{run.key[:12]}-", CSV_OUTPUTS, read)
-    row: dict[str, Any] = {"key": run.key, **(res.extra or {}), "error": res.error,
-                           "task_seconds": time.perf_counter() - t0, "worker_pid": os.getpid(),
-                           "computed_at": time.time()}
-    if not res.error:  # a failure is retried by the next invocation
-        path = cache_path(Path(cache), run.key)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(row))
-        os.replace(tmp, path)  # atomic: a reader sees the whole row or none
+    return {"key": run.key, **(res.extra or {}), "error": res.error, "task_seconds": time.perf_counter() - t0,
+            "worker_pid": os.getpid(), "computed_at": time.time()}
+
+
+def run_task_remote(run: Run, settings: sweep.RunSettings, remote: cluster.Remote,
+                    blobs: dict[str, bytes]) -> dict[str, Any]:
+    """``run_task`` as a task on any worker (``cluster.map_tasks``), on its copies of the FMUs."""
+    try:
+        local = cluster.on_worker(remote, blobs)
+        row = run_task(run, settings.localized(local))
+    except cluster.ClusterError as exc:
+        return {**_failed_run(run, str(exc)), "worker_pid": os.getpid()}
+    row["error"] = local.restore(row["error"])
     return row
+
+
+def save_run(cache: Path, row: dict[str, Any]) -> None:
+    """A finished run into the cache, atomically (a reader sees the whole row or none); done by
+    the client as each row arrives, so that an interrupted study keeps it."""
+    path = cache_path(cache, row["key"])
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(row))
+    os.replace(tmp, path)
 
 
 def _failed_run(run: Run, reason: str) -> dict[str, Any]:
@@ -482,8 +498,8 @@ def add_history(logs: Sequence[PhaseLog], previous: dict[str, Any]) -> tuple[lis
     return phases, history
 
 
-def execute_phase(client, study: Study, name: str, planned: list[Planned], show_progress: bool
-                  ) -> tuple[list[dict[str, Any]], PhaseLog]:
+def execute_phase(client, study: Study, name: str, planned: list[Planned], show_progress: bool,
+                  worker_timeout: float = cluster.DEFAULT_WORKER_TIMEOUT) -> tuple[list[dict[str, Any]], PhaseLog]:
     """Run what the cache does not have; the phase's rows of the run table and its log."""
     unique = {p.run.key: p.run for p in planned}
     done: dict[str, dict] = {}
@@ -498,8 +514,15 @@ def execute_phase(client, study: Study, name: str, planned: list[Planned], show_
     print(f"{PROG}: {name}: {len(planned)} runs ({len(unique)} distinct), {len(done)} from the cache, "
           f"{len(todo)} to compute", flush=True)
     t0 = time.perf_counter()
-    rows = sweep.map_on(client, run_task, todo, _failed_run, show_progress, settings=study.settings,
-                        cache=str(study.cache))
+
+    def keep(_run: Run, row: dict[str, Any]) -> None:
+        if not row["error"]:  # a failure is retried by the next invocation
+            save_run(study.cache, row)
+
+    settings = study.settings
+    rows = sweep.map_on(client, run_task_remote, todo, _failed_run, show_progress,
+                        files=[settings.plant, settings.controller], runner=settings.runner, on_row=keep,
+                        worker_timeout=worker_timeout, settings=settings)
     wall = time.perf_counter() - t0
     fresh = {r["key"]: r for r in rows}
     table = []
@@ -678,23 +701,28 @@ def run(args: argparse.Namespace) -> int:
     show = not args.no_progress
     logs: list[PhaseLog] = []
     t0 = time.perf_counter()
+    phase = partial(execute_phase, show_progress=show, worker_timeout=args.worker_timeout)
     with sweep.dask_client(args.workers, args.scheduler) as client:
         print(f"{PROG}: dask cluster with {sweep.describe_client(client)} (up in {time.perf_counter() - t0:.1f} s)",
               flush=True)
-        rows, log = execute_phase(client, study, "morris", morris_design(study), show)
-        logs.append(log)
-        screening = sa.morris_indices(pd.DataFrame(rows))
-        selected = sa.select_factors(screening, study.sobol_factors)
-        print(f"{PROG}: Morris ranks highest: {', '.join(selected)} (Sobol' factors)", flush=True)
-        sobol_rows, log = execute_phase(client, study, "sobol", sobol_design(study, selected), show)
-        rows += sobol_rows
-        logs.append(log)
-        closest = sa.closest_point(sa.points(pd.DataFrame(rows)))
-        values = {f.key: float(closest[f.key]) for f in FACTORS}
-        extra, log = execute_phase(client, study, "closest and gain family",
-                                   closest_design(study, values) + pareto_design(study), show)
-        rows += extra
-        logs.append(log)
+        try:
+            rows, log = phase(client, study, "morris", morris_design(study))
+            logs.append(log)
+            screening = sa.morris_indices(pd.DataFrame(rows))
+            selected = sa.select_factors(screening, study.sobol_factors)
+            print(f"{PROG}: Morris ranks highest: {', '.join(selected)} (Sobol' factors)", flush=True)
+            sobol_rows, log = phase(client, study, "sobol", sobol_design(study, selected))
+            rows += sobol_rows
+            logs.append(log)
+            closest = sa.closest_point(sa.points(pd.DataFrame(rows)))
+            values = {f.key: float(closest[f.key]) for f in FACTORS}
+            extra, log = phase(client, study, "closest and gain family",
+                               closest_design(study, values) + pareto_design(study))
+            rows += extra
+            logs.append(log)
+        except cluster.ClusterError as exc:
+            raise SweepError(f"{exc}; the runs finished so far are kept in {study.cache}: the same command "
+                             "again runs the rest") from None
     table = pd.DataFrame(rows)
     log_path = study.out / sensitivity_report.LOG
     try:

@@ -18,6 +18,9 @@ on the pair in a subprocess, saves the time series as Parquet and computes the m
 from that file (``suite_metrics``). A run that fails (an FMI error, a blow-up the plant
 refuses, a crash, a timeout) is a row with its status, the time and the message, and
 the suite goes on. ``suite_report`` then writes the tables, figures and ``report.md``.
+The FMUs travel with the tasks and the series come back as data (``cluster``), so the
+workers of ``--scheduler`` need only the cfabc-study wheel; each finished row is kept in
+``OUT/cache`` as it arrives, and the same command again runs only what is missing.
 
 Exit codes: 0 when every run of our four strategies succeeded (an external controller's
 failures are reported, not fatal), 1 for an error before the runs or a failed run of
@@ -63,6 +66,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import cluster
 from . import names as N
 from . import pythonfmu_env
 from . import suite_metrics as sm
@@ -71,7 +75,7 @@ from .names import CONTROLLER_FMU, PLANT_FMU, fmu_dir
 from .options import positive
 from .suite_scenarios import EventRoad, Scenario, ScenarioError, load_folder, select
 from .sweep import (ListOption, SweepError, _seeds, add_cluster_arguments, dask_client, default_workers, describe_client,
-                    find_runner)
+                    find_runner, map_on)
 
 PROG = "cfabc_study suite"
 
@@ -497,9 +501,57 @@ def write_series(table, path: Path) -> None:
     pq.write_table(table, path, compression="zstd", use_dictionary=False, use_byte_stream_split=True)
 
 
+#: the key of a remote task's row that carries its series (Parquet bytes) to the client
+SERIES_DATA = "series_data"
+
+
 def run_task(task: Task, settings: Settings) -> dict[str, Any]:
-    """One run through cosim-run; never raises: a failure is a row with its status."""
+    """One run through cosim-run, its series written to ``settings.series_dir``; never raises:
+    a failure is a row with its status."""
+    row, series = run_task_data(task, settings)
+    if series is not None:
+        try:
+            (Path(settings.series_dir) / task.series_name).write_bytes(series)
+        except OSError as exc:
+            row.update(status="error", message=f"{type(exc).__name__}: {exc}", series="")
+    return row
+
+
+def run_task_remote(task: Task, settings: Settings, remote: cluster.Remote, blobs: dict[str, bytes]) -> dict[str, Any]:
+    """``run_task_data`` as a task on any worker (``cluster.map_tasks``), on the worker's copies of
+    the FMUs with its runner; the series comes back in the row (``SERIES_DATA``), for the client
+    to write."""
+    try:
+        local = cluster.on_worker(remote, blobs)
+        settings = dataclasses.replace(settings, runner=local.runner or settings.runner,
+                                       plant=local.path(settings.plant), python_env=local.python_env(settings.python_env))
+        task = dataclasses.replace(task, controller=dataclasses.replace(task.controller,
+                                                                        path=local.path(task.controller.path)))
+    except cluster.ClusterError as exc:
+        row = empty_row(task)
+        row.update(status="error", message=str(exc))
+        return row
+    row, series = run_task_data(task, settings)
+    row["message"] = local.restore(row["message"])
+    row[SERIES_DATA] = series
+    return row
+
+
+def task_key(task: Task, settings: Settings, digests: dict[str, str]) -> str:
+    """What a run's row depends on (``cluster.run_key``): the scenario, the seed and run length,
+    the controller and what it is set to, the recorded outputs, and the contents of the plant,
+    the controller and the runner (``digests``, path -> hash)."""
+    return cluster.run_key({"v": 1, "scenario": asdict(task.scenario), "seed": task.seed, "duration": task.duration,
+                            "controller": {**asdict(task.controller), "path": digests[task.controller.path]},
+                            "plant": digests[settings.plant], "runner": digests[settings.runner],
+                            "outputs": settings.outputs()})
+
+
+def run_task_data(task: Task, settings: Settings) -> tuple[dict[str, Any], bytes | None]:
+    """One run through cosim-run: its row, and its series as Parquet bytes (None if it failed);
+    writes nothing outside its temporary folder and never raises."""
     row = empty_row(task)
+    series: bytes | None = None
     t0 = time.perf_counter()
     try:
         with tempfile.TemporaryDirectory(prefix=f"cfabc-suite-{task.index}-") as tmp:
@@ -517,7 +569,9 @@ def run_task(task: Task, settings: Settings) -> dict[str, Any]:
                     settings.environment(task))
             else:
                 table = read_series(csv)
-                write_series(table, Path(settings.series_dir) / task.series_name)
+                buffer = io.BytesIO()
+                write_series(table, buffer)
+                series = buffer.getvalue()
                 row["series"] = task.series_name
                 values = sm.compute(table.to_pandas(), task.scenario.step)
                 row.update(values)
@@ -527,8 +581,9 @@ def run_task(task: Task, settings: Settings) -> dict[str, Any]:
         row.update(status="timeout", message=f"cosim-run timed out after {settings.timeout:g} s")
     except (OSError, ValueError, KeyError) as exc:  # ValueError, KeyError: a malformed series
         row.update(status="error", message=f"{type(exc).__name__}: {exc}")
+        series = None
     row["task_seconds"] = time.perf_counter() - t0
-    return row
+    return row, series
 
 
 def not_applicable_row(task: Task, why: str) -> dict[str, Any]:
@@ -554,22 +609,20 @@ def make_tasks(scenarios: Sequence[Scenario], controllers: Sequence[Controller],
     return tasks
 
 
-def run_on(client: Any, tasks: Sequence[Task], settings: Settings, show_progress: bool) -> list[dict[str, Any]]:
-    from dask.distributed import progress, wait
+def _crashed_row(task: Task, reason: str) -> dict[str, Any]:
+    """The row of a task whose workers kept dying: a failed run like any other."""
+    row = empty_row(task)
+    row.update(status="crashed", message=reason, worker_pid=-1)
+    return row
 
-    futures = client.map(run_task, list(tasks), settings=settings, pure=False)
-    if show_progress:
-        progress(futures)
-        print(flush=True)  # the text bar ends without a newline
-    wait(futures)
-    rows = []
-    for task, fut in zip(tasks, futures, strict=True):
-        if fut.status == "finished":
-            rows.append(fut.result())
-        else:  # the worker died: the run is a failed row like any other
-            row = empty_row(task)
-            row.update(status="crashed", message=f"task {fut.status}: {fut.exception()!r}", worker_pid=-1)
-            rows.append(row)
+
+def run_on(client: Any, tasks: Sequence[Task], settings: Settings, show_progress: bool, on_row=None,
+           worker_timeout: float = cluster.DEFAULT_WORKER_TIMEOUT) -> list[dict[str, Any]]:
+    """Every task on ``client`` with the FMUs shipped (``sweep.map_on``); rows in task order,
+    each given to ``on_row(task, row)`` as it arrives, with its series (``SERIES_DATA``)."""
+    files = [settings.plant, *dict.fromkeys(t.controller.path for t in tasks)]
+    rows = map_on(client, run_task_remote, list(tasks), _crashed_row, show_progress, files=files,
+                  runner=settings.runner, on_row=on_row, worker_timeout=worker_timeout, settings=settings)
     return sorted(rows, key=lambda r: r["task"])
 
 
@@ -722,23 +775,56 @@ def run(args: argparse.Namespace) -> int:
         (snapshot / name).write_bytes(data)
     series = Path(plan.settings.series_dir)
     series.mkdir(parents=True, exist_ok=True)
+    # An earlier invocation's rows of these very runs (cluster.ResultCache), with their series
+    cache = cluster.ResultCache(plan.out / "cache")
+    try:
+        digests = {p: cluster.file_digest(p) for p in {plan.settings.plant, plan.settings.runner,
+                                                        *(c.path for c in plan.controllers)}}
+    except cluster.ClusterError as exc:
+        raise SuiteError(str(exc)) from None
+    keys = {t.index: task_key(t, plan.settings, digests) for t in runnable}
+    kept: dict[int, dict[str, Any]] = {}
+    for t in runnable:
+        row = cache.load(keys[t.index])
+        if row is not None and row.get("series") == t.series_name and (series / t.series_name).is_file():
+            kept[t.index] = {**row, "task": t.index}
     for old in series.glob("*.parquet"):  # a previous suite's series would be mistaken for this one's
-        old.unlink()
+        if old.name not in {r["series"] for r in kept.values()}:
+            old.unlink()
+    todo = [t for t in runnable if t.index not in kept]
+    if kept:
+        print(f"{PROG}: {len(kept)} of {len(runnable)} runs from {cache.folder} (an earlier invocation)", flush=True)
+
+    def keep(task: Task, row: dict[str, Any]) -> None:
+        data = row.pop(SERIES_DATA, None)
+        if data is not None:
+            try:
+                (series / task.series_name).write_bytes(data)
+            except OSError as exc:
+                row.update(status="error", message=f"{type(exc).__name__}: {exc}", series="")
+        if row["status"] == STATUS_OK:  # a failed run is run again next time
+            cache.save(keys[task.index], row)
+
     t0 = started = finished = time.perf_counter()
     rows = [not_applicable_row(t, plan.not_applicable[t.scenario.name]) for t in plan.tasks
             if t.scenario.name in plan.not_applicable]
-    if runnable:  # no cluster for nothing (dask's progress bar would wait forever)
+    rows += kept.values()
+    if todo:  # no cluster for nothing
         with dask_client(args.workers, args.scheduler) as client:
             started = time.perf_counter()
             print(f"{PROG}: dask cluster with {describe_client(client)} (up in {started - t0:.1f} s)", flush=True)
-            rows += run_on(client, runnable, plan.settings, show_progress=not args.no_progress)
+            try:
+                rows += run_on(client, todo, plan.settings, not args.no_progress, keep, args.worker_timeout)
+            except cluster.ClusterError as exc:
+                raise SuiteError(f"{exc}; {len(kept) + cache.saved} of {len(runnable)} runs are kept in "
+                                 f"{cache.folder}: the same command again runs the rest") from None
             finished = time.perf_counter()
     results = pd.DataFrame(sorted(rows, key=lambda r: r["task"]))
     ran = results["status"] != STATUS_NOT_APPLICABLE
     meta = {
         "command": getattr(args, "command_line", None) or " ".join(shlex.quote(a) for a in sys.argv),
         "runs": int(ran.sum()), "failed": int((ran & (results["status"] != STATUS_OK)).sum()),
-        "not_applicable": plan.not_applicable,
+        "not_applicable": plan.not_applicable, "from_cache": len(kept),
         "run_seconds": finished - started, "total_seconds": time.perf_counter() - t0,
         "cluster": args.scheduler or f"LocalCluster({args.workers or default_workers()} workers)",
         "max_duration": args.max_duration, "seeds": args.seeds, "fmus": plan.fmus,
@@ -771,7 +857,7 @@ def execute(args: argparse.Namespace) -> int:
     try:
         return run(args)
     # SweepError: the runner lookup and the scheduler connection are the sweep's
-    except (ScenarioError, SuiteError, SweepError) as exc:
+    except (ScenarioError, SuiteError, SweepError, cluster.ClusterError) as exc:
         print(f"{PROG}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -27,9 +27,12 @@ Designs:
   compared on the same roads (paired), which removes most of the road-to-road
   variance from the comparison. ``--design-seed`` makes the draw reproducible.
 
-Workers on a remote cluster (``--scheduler``) must be able to import
-``cfabc_study`` (``pip install -e study``) and see the runner and the FMUs at the
-same paths (a shared file system).
+Workers of an existing scheduler (``--scheduler``) need the cfabc-study wheel
+installed (``cfabc_study`` and its ``cosim-run``), nothing else: the FMUs travel with
+the tasks, each run uses the worker's own runner (of the client's version) and comes
+back as data (``cluster``). Each finished row is kept in ``OUT/cache`` as it arrives,
+so a sweep cut short (the scheduler gone, no worker left) keeps what finished and the
+same command again runs only the rest.
 
 As a subcommand of another parser: ``add_arguments(subparser)``, then
 ``return execute(args)``. Exit codes: 0 all runs fine, 1 an error before the runs or
@@ -39,6 +42,7 @@ some run failed (the tables are still written), 2 a bad option.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import logging
@@ -49,6 +53,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import time
 import xml.etree.ElementTree as ET
@@ -59,7 +64,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from . import pythonfmu_env, systems
+from . import cluster, pythonfmu_env, systems
 from .names import CONTROLLER_FMU, PLANT_FMU, fmu_dir
 from .options import FMI_HELP, fmi_version, positive, positive_int
 
@@ -222,6 +227,11 @@ class RunSettings:
     def environment(self) -> dict[str, str] | None:
         return {**os.environ, **dict(self.python_env)} if self.python_env else None
 
+    def localized(self, local: cluster.Local) -> RunSettings:
+        """These settings on a worker: its copies of the FMUs, its runner and Python."""
+        return dataclasses.replace(self, runner=local.runner or self.runner, plant=local.path(self.plant),
+                                   controller=local.path(self.controller), python_env=local.python_env(self.python_env))
+
     def command(self, scenario: Scenario, json_out: Path) -> list[str]:
         return self.runner_command(scenario.start_values(), json_out)
 
@@ -306,6 +316,27 @@ def run_scenario(scenario: Scenario, settings: RunSettings) -> dict[str, Any]:
     return row
 
 
+def run_scenario_remote(scenario: Scenario, settings: RunSettings, remote: cluster.Remote,
+                        blobs: dict[str, bytes]) -> dict[str, Any]:
+    """``run_scenario`` as a task on any worker (``cluster.map_tasks``): on the worker's copies
+    of the FMUs, with its runner; messages name the client's files."""
+    try:
+        local = cluster.on_worker(remote, blobs)
+        row = run_scenario(scenario, settings.localized(local))
+    except cluster.ClusterError as exc:
+        return {**_failed_scenario(scenario, str(exc)), "worker_pid": os.getpid()}
+    row["error"] = local.restore(row["error"])
+    return row
+
+
+def scenario_key(scenario: Scenario, settings: RunSettings, digests: dict[str, str]) -> str:
+    """What a sweep row depends on (``cluster.run_key``): the scenario, the run's settings, and
+    the contents of the FMUs and the runner (``digests``, path -> hash)."""
+    return cluster.run_key({"v": 1, "row": scenario.row(), "start_values": scenario.start_values(),
+                            "fixed": settings.fixed, "duration": settings.duration, "step": settings.step,
+                            "files": [digests[p] for p in (settings.plant, settings.controller, settings.runner)]})
+
+
 # --------------------------------------------------------------------------- checks
 
 def default_workers() -> int:
@@ -382,7 +413,14 @@ def check_names(names: Sequence[str], plant: set[str], controller: set[str], wha
 
 
 def find_runner(runner: Path | None, build: bool) -> Path:
-    """The cosim-run binary; builds the default one with cargo if it is missing."""
+    """The cosim-run binary: ``runner`` if given; from a checkout target/release/cosim-run,
+    built with cargo if it is missing; else the one installed with the package (the wheel's)."""
+    if runner is None and cluster.package_checkout() is None:
+        installed = cluster.installed_runner()
+        if installed is not None and installed.is_file():
+            return installed
+        raise SweepError(f"native runner not found: no {cluster.RUNNER} in {sysconfig.get_path('scripts')} or on "
+                         "PATH (install the cfabc-study wheel, or pass --runner)")
     root = repo_root()
     default = root / "target" / "release" / ("cosim-run.exe" if os.name == "nt" else "cosim-run")
     path = runner or default
@@ -415,6 +453,8 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
+        # Its lost connections are this command's one-line errors (cluster.collect), not log lines.
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
         try:
             client = Client(scheduler, timeout=10)
         except (OSError, TimeoutError, ValueError) as exc:
@@ -422,12 +462,17 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
         try:
             yield client
         finally:
-            client.close()
+            try:
+                client.close(timeout=5)
+            except Exception:  # noqa: BLE001 - closing a client whose scheduler is gone
+                pass
         return
     # The scheduler's HTTP server (and the dashboard, if bokeh is installed) on a free
     # port: the default 8787 would clash between sweeps running side by side.
     with LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                      dashboard_address=":0", silence_logs=logging.WARNING) as cluster, Client(cluster) as client:
+                      dashboard_address=":0", silence_logs=logging.WARNING) as local, Client(local) as client:
+        # every worker up before the FMUs are scattered to all of them
+        client.wait_for_workers(workers or default_workers(), timeout=120)
         yield client
 
 
@@ -437,39 +482,29 @@ def describe_client(client: Any) -> str:
     return f"{n} worker{'s' if n != 1 else ''} at {client.scheduler.address}"
 
 
-def map_on(client: Any, task, items: Sequence[Any], failed_row, show_progress: bool = True, **kwargs
-           ) -> list[dict[str, Any]]:
-    """``task(item, **kwargs)`` for every item as one task on ``client``, with dask's progress
-    bar; one row per item, in item order. A task whose worker died (e.g. killed for memory)
-    becomes ``failed_row(item, reason)``."""
-    from dask.distributed import progress, wait
-
-    items = list(items)
-    if not items:  # dask's progress bar waits forever on nothing
-        return []
-    # pure=False: two runs of the same item are separate runs, not a cache hit
-    futures = client.map(task, items, pure=False, **kwargs)
-    if show_progress:
-        progress(futures)
-        print(flush=True)  # the text bar ends without a newline
-    wait(futures)
-    rows = []
-    for item, fut in zip(items, futures, strict=True):
-        if fut.status == "finished":
-            rows.append(fut.result())
-        else:
-            rows.append(failed_row(item, f"task {fut.status}: {fut.exception()!r}"))
-    return rows
+def map_on(client: Any, task, items: Sequence[Any], failed_row, show_progress: bool = True, *,
+           files: Sequence[str] = (), runner: str | None = None, on_row=None,
+           worker_timeout: float = cluster.DEFAULT_WORKER_TIMEOUT, **kwargs) -> list[dict[str, Any]]:
+    """``task(item, remote=..., blobs=..., **kwargs)`` for every item as one task on ``client``
+    (``cluster.map_tasks``: ``files`` shipped to the workers, ``runner`` the client's, whose
+    version an existing scheduler's workers must have), with a progress bar; one row per item,
+    in item order, each given to ``on_row(item, row)`` as it arrives. A task whose workers kept
+    dying becomes ``failed_row(item, reason)``; a lost scheduler or no worker is a ClusterError."""
+    return cluster.map_tasks(client, task, items, failed_row, files=files, runner=runner, on_row=on_row,
+                             show_progress=show_progress, worker_timeout=worker_timeout, **kwargs)
 
 
 def _failed_scenario(scenario: Scenario, reason: str) -> dict[str, Any]:
     return {**scenario.row(), **_empty_metrics(), "error": reason, "worker_pid": -1, "task_seconds": math.nan}
 
 
-def run_on(client: Any, scenarios: Sequence[Scenario], settings: RunSettings, show_progress: bool = True
-           ) -> list[dict[str, Any]]:
-    """Run every scenario as one task on ``client``; rows in scenario order."""
-    rows = map_on(client, run_scenario, scenarios, _failed_scenario, show_progress, settings=settings)
+def run_on(client: Any, scenarios: Sequence[Scenario], settings: RunSettings, show_progress: bool = True,
+           on_row=None, worker_timeout: float = cluster.DEFAULT_WORKER_TIMEOUT) -> list[dict[str, Any]]:
+    """Run every scenario as one task on ``client`` (the FMUs shipped, ``map_on``); rows in
+    scenario order."""
+    rows = map_on(client, run_scenario_remote, scenarios, _failed_scenario, show_progress,
+                  files=[settings.plant, settings.controller], runner=settings.runner, on_row=on_row,
+                  worker_timeout=worker_timeout, settings=settings)
     return sorted(rows, key=lambda r: r["scenario"])
 
 
@@ -646,9 +681,11 @@ def add_cluster_arguments(p: argparse.ArgumentParser) -> None:
                    help="folder with HeavyVehicle7Dof.fmu and CfabcController.fmu (default: %(default)s)")
     p.add_argument("--fmi", type=fmi_version, default=2, metavar="{2,3}", help=FMI_HELP)
     p.add_argument("--runner", type=Path, default=None,
-                   help="the cosim-run binary (default: target/release/cosim-run, built if missing)")
+                   help="the client's cosim-run (default: from a checkout target/release/cosim-run, built if "
+                   "missing, else the installed one); workers of --scheduler run their own, of its version")
     p.add_argument("--no-build", action="store_true", help="never build the runner; fail if it is missing")
     p.add_argument("--timeout", type=positive, default=600.0, help="per-run limit in s (default: 600)")
+    cluster.add_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -742,13 +779,36 @@ def run(args: argparse.Namespace) -> int:
 
     plan = plan_from_args(args)
     print(f"{PROG}: {describe_design(plan)}", flush=True)
-    t0 = time.perf_counter()
-    with dask_client(args.workers, args.scheduler) as client:
-        started = time.perf_counter()
-        print(f"{PROG}: dask cluster with {describe_client(client)} (up in {started - t0:.1f} s)", flush=True)
-        rows = run_on(client, plan.scenarios, plan.settings, show_progress=not args.no_progress)
-        finished = time.perf_counter()
-    df = to_frame(rows)
+    settings = plan.settings
+    cache = cluster.ResultCache(plan.out / "cache")
+    try:
+        digests = {p: cluster.file_digest(p) for p in (settings.plant, settings.controller, settings.runner)}
+    except cluster.ClusterError as exc:
+        raise SweepError(str(exc)) from None
+    keys = {s.index: scenario_key(s, settings, digests) for s in plan.scenarios}
+    kept = {s.index: row for s in plan.scenarios if (row := cache.load(keys[s.index])) is not None}
+    todo = [s for s in plan.scenarios if s.index not in kept]
+    if kept:
+        print(f"{PROG}: {len(kept)} of {len(plan.scenarios)} runs from {cache.folder} (an earlier invocation)",
+              flush=True)
+
+    def keep(scenario: Scenario, row: dict[str, Any]) -> None:
+        if not row["error"]:  # a failed run is tried again next time
+            cache.save(keys[scenario.index], row)
+
+    t0 = started = finished = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    if todo:  # no cluster for nothing
+        with dask_client(args.workers, args.scheduler) as client:
+            started = time.perf_counter()
+            print(f"{PROG}: dask cluster with {describe_client(client)} (up in {started - t0:.1f} s)", flush=True)
+            try:
+                rows = run_on(client, todo, settings, not args.no_progress, keep, args.worker_timeout)
+            except cluster.ClusterError as exc:
+                raise SweepError(f"{exc}; {len(kept) + cache.saved} of {len(plan.scenarios)} runs are kept in "
+                                 f"{cache.folder}: the same command again runs the rest") from None
+            finished = time.perf_counter()
+    df = to_frame(sorted([*kept.values(), *rows], key=lambda r: r["scenario"]))
     paths = write_tables(df, plan.out)
     failed = int((df["error"] != "").sum())
     ok = df[df["error"] == ""]
@@ -759,11 +819,12 @@ def run(args: argparse.Namespace) -> int:
         "design": plan.design, "runs": len(df), "failed": failed,
         "factors": asdict(plan.factors), "settings": asdict(plan.settings),
         "cluster": args.scheduler or f"LocalCluster({args.workers or default_workers()} workers)",
-        "sweep_seconds": seconds, "runs_per_second": len(df) / seconds if seconds > 0 else math.nan,
+        "from_cache": len(kept),
+        "sweep_seconds": seconds, "runs_per_second": len(todo) / seconds if seconds > 0 else math.nan,
         "files": [p.name for p in [*paths.values(), *figures]],
     }
     (plan.out / "sweep.json").write_text(json.dumps(meta, indent=2, default=str))
-    print(f"{PROG}: {len(df)} runs in {seconds:.1f} s ({meta['runs_per_second']:.2f} runs/s), {failed} failed; "
+    print(f"{PROG}: {len(todo)} runs in {seconds:.1f} s ({meta['runs_per_second']:.2f} runs/s), {failed} failed; "
           f"wrote {plan.out} ({', '.join(meta['files'])}, sweep.json)", flush=True)
     if failed:
         first = df.loc[df["error"] != "", "error"].iloc[0]
@@ -778,7 +839,7 @@ def execute(args: argparse.Namespace, command=None, prog: str = PROG) -> int:
     ``return execute(args)``) and for other commands built on these pieces."""
     try:
         return (command or run)(args)
-    except SweepError as exc:
+    except (SweepError, cluster.ClusterError) as exc:
         print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
