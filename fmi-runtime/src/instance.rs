@@ -980,14 +980,20 @@ impl<M: FmuModel> Instance<M> {
         if self.interface == interface {
             return Ok(());
         }
-        Err(FmiError::InvalidArgument {
-            function,
-            message: format!(
+        let message = match (self.api, interface) {
+            // FMI 3.0 shares Event Mode between Model Exchange and Co-Simulation with event
+            // mode, which this FMU's Co-Simulation does not have.
+            (Api::Fmi3, Interface::ModelExchange) => format!(
+                "a Model Exchange function (or one of Co-Simulation with Event Mode, but hasEventMode is false), and this instance was instantiated for {}",
+                self.interface.name()
+            ),
+            _ => format!(
                 "a {} function, but this instance was instantiated for {}",
                 interface.name(),
                 self.interface.name()
             ),
-        })
+        };
+        Err(FmiError::InvalidArgument { function, message })
     }
 
     fn require_me(&self, function: &'static str, states: &[MachineState]) -> Result<(), FmiError> {

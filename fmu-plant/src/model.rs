@@ -772,6 +772,7 @@ impl FmuModel for PlantFmu {
     }
 
     const MODEL_EXCHANGE: bool = true;
+    const MODEL_EXCHANGE_FMI3: bool = true;
 
     fn continuous_states(&self, x: &mut [f64]) {
         x.copy_from_slice(&self.plant.state()[..x.len()]);

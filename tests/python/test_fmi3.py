@@ -40,7 +40,10 @@ def library_note() -> str:
 def test_the_fmi3_files_are_fmi3_with_unique_value_references(name):
     md = read_model_description(str(fmu(3, name)))
     assert md.fmiVersion == "3.0"
-    assert md.coSimulation is not None and md.modelExchange is None
+    assert md.coSimulation is not None
+    # The plant offers Model Exchange in the same file (test_model_exchange.py); the
+    # sampled-data controller is Co-Simulation only.
+    assert (md.modelExchange is not None) == (name == PLANT)
     assert md.guid and md.guid.startswith("{")  # fmpy keeps the instantiationToken here
     vrs = [v.valueReference for v in md.modelVariables]
     assert len(vrs) == len(set(vrs)), "FMI 3.0 value references must be unique"

@@ -13,7 +13,10 @@ from fmpy.fmi2 import FMU2Model
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmu_helpers import CONTROLLER_FMU, PLANT_FMU, Unzipped
+from fmu_helpers import CONTROLLER_FMU, DIST, PLANT_FMU, Unzipped
+
+PLANT_FMU3 = DIST / "fmi3" / "HeavyVehicle7Dof.fmu"
+CONTROLLER_FMU3 = DIST / "fmi3" / "CfabcController.fmu"
 
 STATES = ["body.z", "body.pitch", "body.roll"] + [f"wheel[{i}].z" for i in range(1, 5)] + [
     "body.vz", "body.pitchRate", "body.rollRate"] + [f"wheel[{i}].vz" for i in range(1, 5)]
@@ -168,3 +171,26 @@ def test_misuse_is_refused(model):
     with pytest.raises(FMICallException):
         fmu.setContinuousStates(ptr(bad), 14)
     assert np.array_equal(vector(fmu.getContinuousStates), np.zeros(14))
+
+
+def test_the_fmi3_description_offers_model_exchange_too():
+    assert validate_fmu(str(PLANT_FMU3)) == []
+    md = read_model_description(str(PLANT_FMU3))
+    assert md.modelExchange is not None and md.modelExchange.modelIdentifier == "HeavyVehicle7Dof"
+    assert [d.variable.derivative.name for d in md.derivatives] == STATES
+    assert read_model_description(str(CONTROLLER_FMU3)).modelExchange is None
+
+
+@pytest.mark.parametrize("solver", ["CVode", "Euler"])
+def test_fmi3_model_exchange_runs_the_same_ode(solver):
+    """FMI 3.0 and FMI 2.0 Model Exchange run one binary under the same fmpy solver."""
+    kwargs = dict(fmi_type="ModelExchange", solver=solver, stop_time=0.2, output_interval=OUTPUT,
+                  relative_tolerance=1e-9, output=ACCELERATIONS + ["body.z"])
+    if solver == "Euler":
+        kwargs["step_size"] = 1e-5
+    three = on_output_grid(simulate_fmu(str(PLANT_FMU3), **kwargs))
+    two = on_output_grid(simulate_fmu(str(PLANT_FMU), **kwargs))
+    assert len(three) == len(two) == 201
+    for name in ACCELERATIONS + ["body.z"]:
+        scale = max(rms(two[name]), 1e-9)
+        assert np.max(np.abs(three[name] - two[name])) <= 1e-6 * scale, name

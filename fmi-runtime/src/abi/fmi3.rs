@@ -933,7 +933,7 @@ macro_rules! export_fmi3 {
                     _counters: *const fmi3UInt64,
                     _resolutions: *const fmi3UInt64,
                 ) => "the FMU has no clocks";
-                fmi3EvaluateDiscreteStates() => "providesEvaluateDiscreteStates is false; Co-Simulation updates discrete states within fmi3DoStep";
+                fmi3EvaluateDiscreteStates() => "providesEvaluateDiscreteStates is false, and hasEventMode is false: Co-Simulation updates discrete states within fmi3DoStep";
                 fmi3GetOutputDerivatives(
                     _vr: *const fmi3ValueReference,
                     _n: usize,

@@ -613,6 +613,15 @@ fn instantiate_other(r: &mut Runner<Fmu3>, scheduled: bool, logger: bool) -> Res
             )
         }
     };
+    if !scheduled && fmu.md.model_exchange {
+        // Offered by this FMU: an instance, freed at once (the sequence goes on with its
+        // Co-Simulation instance).
+        prop_assert!(!instance.is_null(), "{}: Model Exchange refused", fmu.model_identifier);
+        // SAFETY: a live instance of this library, freed once.
+        unsafe { fmu.api.fmi3FreeInstance(instance) };
+        count("InstantiateOther", None, Status::OK);
+        return r.check_log("InstantiateOther", Status::OK);
+    }
     prop_assert!(
         instance.is_null(),
         "{}: an instance of another interface",

@@ -761,7 +761,14 @@ fn model_exchange_and_scheduled_execution_return_null_with_a_log_line() {
                     log_message,
                 )
             };
-            assert!(me.is_null(), "{}: fmi3InstantiateModelExchange", fmu.model_identifier);
+            if fmu.md.model_exchange {
+                // Offered: an instance, freed at once; only Scheduled Execution is refused.
+                assert!(!me.is_null(), "{}: fmi3InstantiateModelExchange", fmu.model_identifier);
+                // SAFETY: a live instance of this library, freed once.
+                unsafe { fmu.api.fmi3FreeInstance(me) };
+            } else {
+                assert!(me.is_null(), "{}: fmi3InstantiateModelExchange", fmu.model_identifier);
+            }
             // SAFETY: as above.
             let se = unsafe {
                 fmu.api.fmi3InstantiateScheduledExecution(
@@ -784,10 +791,12 @@ fn model_exchange_and_scheduled_execution_return_null_with_a_log_line() {
             );
             let records = sink.records();
             if logger {
-                for (function, interface) in [
+                let refused = [
                     ("fmi3InstantiateModelExchange", "Model Exchange"),
                     ("fmi3InstantiateScheduledExecution", "Scheduled Execution"),
-                ] {
+                ];
+                let skip = usize::from(fmu.md.model_exchange);
+                for (function, interface) in refused.into_iter().skip(skip) {
                     assert!(
                         has_error_line(&records, &[function, interface, "Co-Simulation"]),
                         "{}: {function}: {records:#?}",
