@@ -96,6 +96,8 @@ BUILTIN = (("passive", "Passive", N.MODE_PASSIVE), ("cbc", "CBC", N.MODE_CBC),
 
 #: the example controllers of the repository (PythonFMU sources), for --example-controllers
 EXAMPLES = (("tests/python/skyhook/skyhook.py", "Skyhook"), ("tests/python/modal_pid/modal_pid.py", "ModalPid"))
+#: what the examples import, packed into each of their FMUs
+EXAMPLE_SUPPORT = "tests/python/pythonfmu_support.py"
 
 STATUS_OK = "ok"
 #: a scenario the plant cannot run (``applicability``): its rows, never run, say why
@@ -637,9 +639,12 @@ def build_examples(folder: Path) -> list[Path]:
         src = root / source
         if not src.is_file():
             raise SuiteError(f"example controller source not found: {src}")
-        env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
-        proc = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(src), "-d", str(folder)],
-                              capture_output=True, text=True, env=env, timeout=600)
+        support = root / EXAMPLE_SUPPORT
+        # pythonfmu imports the source before it packs anything: the support must be importable
+        path = os.pathsep.join(filter(None, (str(support.parent), os.environ.get("PYTHONPATH"))))
+        env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", PYTHONPATH=path)
+        proc = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(src), str(support),
+                               "-d", str(folder)], capture_output=True, text=True, env=env, timeout=600)
         fmu = folder / f"{model}.fmu"
         if proc.returncode != 0 or not fmu.is_file():
             lines = (proc.stderr or proc.stdout).strip().splitlines()

@@ -1,9 +1,12 @@
 """Small helpers over fmpy's FMU2Slave for the FMU tests: open an instance, address
-variables by name, step, and capture log lines."""
+variables by name, step, and capture log lines; build the PythonFMUs of tests/python."""
 
 from __future__ import annotations
 
+import os
 import shutil
+import subprocess
+import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +29,19 @@ REPO = Path(__file__).resolve().parents[2]
 DIST = REPO / "dist"
 PLANT_FMU = DIST / "HeavyVehicle7Dof.fmu"
 CONTROLLER_FMU = DIST / "CfabcController.fmu"
+#: what every PythonFMU script of tests/python imports, packed into each of their FMUs
+PYTHONFMU_SUPPORT = Path(__file__).resolve().parent / "pythonfmu_support.py"
+
+
+def build_pythonfmu(source: Path, out: Path, *project_files: Path) -> subprocess.CompletedProcess:
+    """``python -m pythonfmu build`` of ``source`` into ``out``, packing PYTHONFMU_SUPPORT and
+    ``project_files``. pythonfmu imports the script before it packs anything, so the support's
+    folder is on PYTHONPATH for the build."""
+    path = os.pathsep.join(filter(None, (str(PYTHONFMU_SUPPORT.parent), os.environ.get("PYTHONPATH"))))
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", PYTHONPATH=path)
+    cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(source), str(PYTHONFMU_SUPPORT),
+           *map(str, project_files), "-d", str(out)]
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
 
 
 @dataclass

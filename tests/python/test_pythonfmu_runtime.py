@@ -29,6 +29,7 @@ import pytest
 from cfabc_study import pythonfmu_env
 from cfabc_study.sweep import find_runner
 from conftest import REPO
+from fmu_helpers import build_pythonfmu
 from scipy.linalg import expm
 
 HERE = Path(__file__).resolve().parent
@@ -49,9 +50,7 @@ BUILD_ONLY = "cfabc_build_only_helper"
 
 
 def build(source: Path, out: Path, model: str) -> Path:
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
-    proc = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(source), "-d", str(out)],
-                          capture_output=True, text=True, env=env, timeout=300)
+    proc = build_pythonfmu(source, out)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return out / f"{model}.fmu"
 

@@ -26,7 +26,7 @@ from cfabc_study import suite, suite_metrics, suite_scenarios
 from cfabc_study.suite_scenarios import ScenarioError, load_folder, load_scenario
 from conftest import REPO
 
-from fmu_helpers import PLANT_FMU, Instance, Unzipped
+from fmu_helpers import PLANT_FMU, Instance, Unzipped, build_pythonfmu
 
 DIST = REPO / "dist"
 SCENARIOS = REPO / "scenarios"
@@ -327,11 +327,9 @@ def test_the_runner_error_line_becomes_status_time_and_message():
 @pytest.fixture(scope="module")
 def external_fmus(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("external")
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     fmus = {}
     for model, source in SOURCES.items():
-        proc = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(source), "-d", str(out)],
-                              capture_output=True, text=True, env=env, timeout=300)
+        proc = build_pythonfmu(source, out)
         assert proc.returncode == 0, proc.stdout + proc.stderr
         fmus[model] = out / f"{model}.fmu"
     return fmus

@@ -16,16 +16,13 @@ step the plant). Skipped until `cargo run --release -p packaging` has written di
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from fmu_helpers import CONTROLLER_FMU, PLANT_FMU, Instance, Unzipped, couple
+from fmu_helpers import CONTROLLER_FMU, PLANT_FMU, Instance, Unzipped, build_pythonfmu, couple
 
 pytestmark = pytest.mark.skipif(not (PLANT_FMU.is_file() and CONTROLLER_FMU.is_file()),
                                 reason="dist/*.fmu not built (cargo run --release -p packaging)")
@@ -166,9 +163,7 @@ def test_controller_stays_stable_on_a_30t_vehicle(plant, controller, nominal_veh
 @pytest.fixture(scope="module")
 def skyhook_fmu(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("skyhook")
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
-    proc = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(SKYHOOK_SOURCE), "-d", str(out)],
-                          capture_output=True, text=True, env=env, timeout=300)
+    proc = build_pythonfmu(SKYHOOK_SOURCE, out)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     fmu = out / "Skyhook.fmu"
     assert fmu.is_file(), proc.stdout + proc.stderr

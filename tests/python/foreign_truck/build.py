@@ -40,7 +40,8 @@ if str(HERE) not in sys.path:
 import truck_physics as tp  # noqa: E402
 
 SOURCES = {"ForeignTruck": "foreign_truck.py", "InterfaceTruck": "interface_truck.py"}
-SUPPORT = ("truck_physics.py", "fmu_support.py")
+#: packed beside the script; fmu_support imports tests/python/pythonfmu_support.py
+SUPPORT = ("truck_physics.py", "fmu_support.py", str(HERE.parent / "pythonfmu_support.py"))
 ADAPTER_SSD = HERE / "ForeignTruckAdapter" / "SystemStructure.ssd"
 COMPONENT = "truck"
 FMU_SOURCE = "resources/ForeignTruck.fmu"
@@ -466,7 +467,9 @@ def build_fmu(name: str, dest: Path) -> Path:
     """Builds ``name``.fmu (ForeignTruck or InterfaceTruck) into ``dest`` with PythonFMU."""
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    # pythonfmu imports the script before it packs anything: pythonfmu_support must be importable
+    path = os.pathsep.join(filter(None, (str(HERE.parent), os.environ.get("PYTHONPATH"))))
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", PYTHONPATH=path)
     cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", SOURCES[name], *SUPPORT, "-d", str(dest)]
     proc = subprocess.run(cmd, cwd=HERE, capture_output=True, text=True, env=env, timeout=300)
     fmu = dest / f"{name}.fmu"

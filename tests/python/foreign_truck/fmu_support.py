@@ -1,37 +1,25 @@
 """What both truck front-ends share: a PythonFMU 0.7 slave around ``truck_physics.Truck``
 with units, Integer ranges and an honest ModelStructure.
 
-PythonFMU 0.7 writes neither units nor min/max; this module adds them (UnitDefinitions
-with BaseUnit factors, ``unit`` attributes, Integer ``min``/``max``). The outputs are
-computed in doStep (and at the end of initialization, with no actuator force yet), so
-they never depend on the inputs at the same instant: ``dependencies=""`` under Outputs.
+PythonFMU 0.7 writes neither units nor min/max: UnitDefinitions with BaseUnit factors
+and ``unit`` attributes come from ``tests/python/pythonfmu_support.py`` (packed beside
+this module), Integer ``min``/``max`` from here. The outputs are computed in doStep (and
+at the end of initialization, with no actuator force yet), so they never depend on the
+inputs at the same instant: ``dependencies=""`` under Outputs (``HeldOutputSlave``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import replace
-from xml.etree.ElementTree import Element, SubElement
+from xml.etree.ElementTree import Element
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import Fmi2Causality, Fmi2Variability, Integer
+from pythonfmu_support import HeldOutputSlave, UnitReal
 
 from truck_physics import Truck, TruckError, TruckParams
 
 DEG = math.pi / 180.0
-
-
-class UnitReal(Real):
-    """A PythonFMU Real with a unit attribute."""
-
-    def __init__(self, name, unit=None, **kwargs):
-        super().__init__(name, **kwargs)
-        self.unit = unit
-
-    def to_xml(self) -> Element:
-        node = super().to_xml()
-        if self.unit is not None:
-            node.find("Real").set("unit", self.unit)
-        return node
 
 
 class RangedInteger(Integer):
@@ -51,7 +39,7 @@ class RangedInteger(Integer):
         return node
 
 
-class TruckSlave(Fmi2Slave):
+class TruckSlave(HeldOutputSlave):
     """The truck behind an interface that a subclass declares with the add_* methods.
 
     ``self.params`` (SI, SAE frame) collects the parameters until initialization ends;
@@ -139,30 +127,10 @@ class TruckSlave(Fmi2Slave):
         self.truck.step(current_time, step_size, self.actuator)
         return True
 
-    def to_xml(self, model_options=dict()) -> Element:
-        root = super().to_xml(model_options)
-        units = Element("UnitDefinitions")
-        for name, (exponents, factor) in self.UNITS.items():
-            unit = SubElement(units, "Unit", {"name": name})
-            attrs = {k: str(v) for k, v in exponents.items()}
-            if factor != 1.0:
-                attrs["factor"] = repr(factor)
-            SubElement(unit, "BaseUnit", attrs)
-        # UnitDefinitions follow CoSimulation in the FMI 2.0 schema's element order.
-        root.insert(list(root).index(root.find("CoSimulation")) + 1, units)
-
-        structure = root.find("ModelStructure")
-        variables = list(self.vars.values())
-        parameters = " ".join(str(i + 1) for i, v in enumerate(variables)
-                              if v.causality == Fmi2Causality.parameter)
-        outputs = structure.find("Outputs")
-        if outputs is not None:
-            for unknown in outputs:
-                unknown.set("dependencies", "")
+    def initial_unknowns(self) -> list[tuple[str, str]]:
         # At the end of initialization the outputs and the calculated parameters follow
         # from the parameters alone (the actuator inputs act from the first step on).
-        initial = SubElement(structure, "InitialUnknowns")
-        for i, v in enumerate(variables):
-            if v.causality in (Fmi2Causality.output, Fmi2Causality.calculatedParameter):
-                SubElement(initial, "Unknown", {"index": str(i + 1), "dependencies": parameters})
-        return root
+        variables = list(self.vars.values())
+        parameters = " ".join(str(i + 1) for i, v in enumerate(variables) if v.causality == Fmi2Causality.parameter)
+        return [(str(i + 1), parameters) for i, v in enumerate(variables)
+                if v.causality in (Fmi2Causality.output, Fmi2Causality.calculatedParameter)]

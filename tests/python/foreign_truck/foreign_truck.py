@@ -9,7 +9,8 @@ travel positive in compression, the actuator force positive in tension (pulling 
 body down to the wheel), the tyre load as the total vertical load, and a road mode
 numbered 1 flat, 2 random, 3 bump.
 
-Build: ``python -m pythonfmu build -f foreign_truck.py truck_physics.py fmu_support.py``
+Build: ``build.build_fmu("ForeignTruck", dest)`` (``python -m pythonfmu build -f foreign_truck.py
+truck_physics.py fmu_support.py ../pythonfmu_support.py`` with ``..`` on PYTHONPATH)
 writes ``ForeignTruck.fmu``.
 """
 

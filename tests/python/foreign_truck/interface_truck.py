@@ -11,7 +11,8 @@ road, 2 the built-in bump (1, external road inputs, this truck does not have).
 This is what ``ForeignTruckAdapter`` (an SSP system around ForeignTruck) must be
 indistinguishable from.
 
-Build: ``python -m pythonfmu build -f interface_truck.py truck_physics.py fmu_support.py``
+Build: ``build.build_fmu("InterfaceTruck", dest)`` (``python -m pythonfmu build -f interface_truck.py
+truck_physics.py fmu_support.py ../pythonfmu_support.py`` with ``..`` on PYTHONPATH)
 writes ``InterfaceTruck.fmu``.
 """
 

@@ -30,12 +30,12 @@ stiffen the ride.
 Sampled like the skyhook: the forces are computed in doStep from the inputs at the
 start of the step and held over the next one, so ``dependencies=""``. The integrators
 are stepped by forward Euler over the communication step.
-Build: ``python -m pythonfmu build -f modal_pid.py -d <dir>`` writes ``ModalPid.fmu``.
+Build: ``fmu_helpers.build_pythonfmu`` (``python -m pythonfmu build -f modal_pid.py
+../pythonfmu_support.py -d <dir>`` with ``..`` on PYTHONPATH) writes ``ModalPid.fmu``.
 """
 
-from xml.etree.ElementTree import Element, SubElement
-
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu import Fmi2Causality, Fmi2Variability
+from pythonfmu_support import InterfaceController, si_units
 
 STATIONS = (1, 2, 3, 4)
 CHANNELS = ("heave", "pitch", "roll")
@@ -48,34 +48,6 @@ RATES = {"heave": "body.vz", "pitch": "body.pitchRate", "roll": "body.rollRate"}
 GAINS = {"heave": (1.05e5, 2.1e6, 1.35e5), "pitch": (5.9e5, 1.19e7, 8.0e5), "roll": (1.05e5, 2.1e6, 1.35e5)}
 GAIN_UNITS = {"heave": ("N/m", "N/(m.s)", "N.s/m"), "pitch": ("N.m/rad", "N.m/(rad.s)", "N.m.s/rad"),
               "roll": ("N.m/rad", "N.m/(rad.s)", "N.m.s/rad")}
-
-# name -> SI exponents of the FMI 2.0 BaseUnit
-UNITS = {
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "rad/s": {"rad": 1, "s": -1},
-    "N/m": {"kg": 1, "s": -2},
-    "N/(m.s)": {"kg": 1, "s": -3},
-    "N.s/m": {"kg": 1, "s": -1},
-    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
-    "N.m/(rad.s)": {"kg": 1, "m": 2, "s": -3, "rad": -1},
-    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
-}
-
-
-class UnitReal(Real):
-    """A PythonFMU Real with a unit attribute (PythonFMU 0.7 writes none)."""
-
-    def __init__(self, name, unit=None, **kwargs):
-        super().__init__(name, **kwargs)
-        self.unit = unit
-
-    def to_xml(self) -> Element:
-        node = super().to_xml()
-        if self.unit is not None:
-            node.find("Real").set("unit", self.unit)
-        return node
 
 
 def inverse3(a):
@@ -90,65 +62,26 @@ def inverse3(a):
     return [[adj[i][j] / det for j in range(3)] for i in range(3)]
 
 
-class ModalPid(Fmi2Slave):
+class ModalPid(InterfaceController):
     author = "CFABC reference implementation contributors"
     description = ("Modal PID for the HeavyVehicle7Dof plant: PI on heave, pitch and roll relative to the "
                    "wheels, damping on the absolute body rates, minimum-norm allocation, clipped to the rating")
+    UNITS = si_units("N", "m", "m/s", "rad/s", "N/m", "N/(m.s)", "N.s/m", "N.m/rad", "N.m/(rad.s)", "N.m.s/rad")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.values = {}
         self.integral = {c: 0.0 for c in CHANNELS}
-
-        def add(name, unit, causality, variability, start=None, description=None):
-            self.values[name] = 0.0 if start is None else float(start)
-            setter = None
-            if causality != Fmi2Causality.output:
-                def setter(value, name=name):
-                    self.values[name] = float(value)
-            self.register_variable(UnitReal(
-                name, unit=unit, causality=causality, variability=variability, start=start,
-                description=description, getter=lambda name=name: self.values[name], setter=setter))
-
-        for name, unit, meaning in (("body.vz", "m/s", "Measured body heave velocity, up positive"),
-                                    ("body.pitchRate", "rad/s", "Measured pitch rate, positive lowers the front"),
-                                    ("body.rollRate", "rad/s", "Measured roll rate, positive raises the left side")):
-            add(name, unit, Fmi2Causality.input, Fmi2Variability.continuous, 0.0, meaning)
+        self.add_body_rates()
         for i in STATIONS:
-            add(f"suspension[{i}].deflection", "m", Fmi2Causality.input, Fmi2Variability.continuous, 0.0,
-                f"Measured suspension deflection at station {i}, extension positive")
-        for i in STATIONS:
-            add(f"actuator[{i}].force", "N", Fmi2Causality.output, Fmi2Variability.continuous,
-                description=f"Actuator force at station {i}, positive pushes the body up")
+            self.add(f"suspension[{i}].deflection", "m", Fmi2Causality.input, Fmi2Variability.continuous, 0.0,
+                     f"Measured suspension deflection at station {i}, extension positive")
+        self.add_forces(STATIONS)
         for c in CHANNELS:
             for what, gain, unit in zip(("kp", "ki", "kd"), GAINS[c], GAIN_UNITS[c]):
-                add(f"pid.{c}.{what}", unit, Fmi2Causality.parameter, Fmi2Variability.fixed, gain,
-                    f"{GAIN_NAMES[what]} gain, {c} channel")
-        add("actuator.rating", "N", Fmi2Causality.parameter, Fmi2Variability.fixed, RATING,
-            "Per-actuator force rating (the force is clipped to +-rating)")
-        for i, (lx, ly) in enumerate(zip(LX, LY), start=1):
-            add(f"nominal.lx[{i}]", "m", Fmi2Causality.parameter, Fmi2Variability.fixed, lx,
-                f"Signed x coordinate of station {i} from the CG (front positive)")
-            add(f"nominal.ly[{i}]", "m", Fmi2Causality.parameter, Fmi2Variability.fixed, ly,
-                f"Signed y coordinate of station {i} from the CG (left positive)")
+                self.add(f"pid.{c}.{what}", unit, Fmi2Causality.parameter, Fmi2Variability.fixed, gain,
+                         f"{GAIN_NAMES[what]} gain, {c} channel")
+        self.add_rating_and_geometry(RATING, LX, LY)
         self.geometry()
-
-    def to_xml(self, model_options=dict()) -> Element:
-        root = super().to_xml(model_options)
-        units = Element("UnitDefinitions")
-        for name, exponents in UNITS.items():
-            unit = SubElement(units, "Unit", {"name": name})
-            SubElement(unit, "BaseUnit", {k: str(v) for k, v in exponents.items()})
-        position = list(root).index(root.find("CoSimulation")) + 1
-        root.insert(position, units)
-        structure = root.find("ModelStructure")
-        outputs = structure.find("Outputs")
-        if outputs is not None:
-            initial = SubElement(structure, "InitialUnknowns")
-            for unknown in outputs:
-                unknown.set("dependencies", "")
-                SubElement(initial, "Unknown", {"index": unknown.get("index"), "dependencies": ""})
-        return root
 
     def geometry(self):
         """A (4 x 3, rows [1, -lx_i, ly_i]) and inv(A^T A), from the current parameters."""

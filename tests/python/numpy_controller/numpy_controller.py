@@ -13,14 +13,13 @@ matrix of rows [1, -lx_i, ly_i] (station i = 1 front-right, 2 front-left, 3 rear
 computed in doStep from the inputs at the start of the step and held over the next one
 (``dependencies=""``). Interface names and units of ``shared/spec/interface.md``.
 
-Build: ``python -m pythonfmu build -f numpy_controller.py -d <dir>`` writes
-``NumpyController.fmu``.
+Build: ``fmu_helpers.build_pythonfmu`` (``python -m pythonfmu build -f numpy_controller.py
+../pythonfmu_support.py -d <dir>`` with ``..`` on PYTHONPATH) writes ``NumpyController.fmu``.
 """
 
-from xml.etree.ElementTree import Element, SubElement
-
 import numpy as np
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu import Fmi2Causality, Fmi2Variability
+from pythonfmu_support import HeldOutputSlave, UnitReal, si_units
 
 STATIONS = (1, 2, 3, 4)
 LX = (2.8, 2.8, -2.0, -2.0)
@@ -29,26 +28,11 @@ C_SKY = 3.0e4
 RATING = 80e3
 RATES = ("body.vz", "body.pitchRate", "body.rollRate")
 
-UNITS = {"N": {"kg": 1, "m": 1, "s": -2}, "m/s": {"m": 1, "s": -1}, "rad/s": {"rad": 1, "s": -1}}
 
-
-class UnitReal(Real):
-    """A PythonFMU Real with a unit attribute (PythonFMU 0.7 writes none)."""
-
-    def __init__(self, name, unit=None, **kwargs):
-        super().__init__(name, **kwargs)
-        self.unit = unit
-
-    def to_xml(self) -> Element:
-        node = super().to_xml()
-        if self.unit is not None:
-            node.find("Real").set("unit", self.unit)
-        return node
-
-
-class NumpyController(Fmi2Slave):
+class NumpyController(HeldOutputSlave):
     author = "CFABC reference implementation contributors"
     description = "Skyhook damper computed with numpy (a test controller)"
+    UNITS = si_units("N", "m/s", "rad/s")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -65,22 +49,6 @@ class NumpyController(Fmi2Slave):
                 f"actuator[{i}].force", unit="N", causality=Fmi2Causality.output,
                 variability=Fmi2Variability.continuous, getter=lambda i=i: float(self.force[i - 1]),
                 description=f"Actuator force at station {i}, positive pushes the body up"))
-
-    def to_xml(self, model_options=dict()) -> Element:
-        root = super().to_xml(model_options)
-        units = Element("UnitDefinitions")
-        for name, exponents in UNITS.items():
-            SubElement(SubElement(units, "Unit", {"name": name}), "BaseUnit",
-                       {k: str(v) for k, v in exponents.items()})
-        root.insert(list(root).index(root.find("CoSimulation")) + 1, units)
-        structure = root.find("ModelStructure")
-        outputs = structure.find("Outputs")
-        if outputs is not None:
-            initial = SubElement(structure, "InitialUnknowns")
-            for unknown in outputs:
-                unknown.set("dependencies", "")
-                SubElement(initial, "Unknown", {"index": unknown.get("index"), "dependencies": ""})
-        return root
 
     def update(self):
         self.force = np.clip(-C_SKY * (self.j @ self.rates), -RATING, RATING)

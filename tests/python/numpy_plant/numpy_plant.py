@@ -23,32 +23,18 @@ expm by scaling and squaring of a Taylor series (numpy only). The accelerations 
 those of the state and the forces at the end of the step. ``body.z0`` is the initial
 heave, so that the body has something to settle from.
 
-Build: ``python -m pythonfmu build -f numpy_plant.py -d <dir>`` writes ``NumpyPlant.fmu``.
+Build: ``fmu_helpers.build_pythonfmu`` (``python -m pythonfmu build -f numpy_plant.py
+../pythonfmu_support.py -d <dir>`` with ``..`` on PYTHONPATH) writes ``NumpyPlant.fmu``.
 """
 
-from xml.etree.ElementTree import Element, SubElement
-
 import numpy as np
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu import Fmi2Causality, Fmi2Variability
+from pythonfmu_support import HeldOutputSlave, UnitReal, si_units
 
 STATIONS = (1, 2, 3, 4)
 LX = (2.8, 2.8, -2.0, -2.0)
 LY = (-1.0, 1.0, -1.0, 1.0)
 
-# name -> SI exponents of the FMI 2.0 BaseUnit
-UNITS = {
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "N/m": {"kg": 1, "s": -2},
-    "N.s/m": {"kg": 1, "s": -1},
-    "kg": {"kg": 1},
-    "kg.m2": {"kg": 1, "m": 2},
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2},
-    "rad": {"rad": 1},
-    "rad/s": {"rad": 1, "s": -1},
-    "rad/s2": {"rad": 1, "s": -2},
-}
 
 PARAMETERS = (  # name, unit, start, description
     ("body.mass", "kg", 24000.0, "Body mass"),
@@ -88,23 +74,13 @@ def model(mass: float, iy: float, ix: float, k: float, c: float) -> tuple[np.nda
     return a, b, j
 
 
-class UnitReal(Real):
-    """A PythonFMU Real with a unit attribute (PythonFMU 0.7 writes none)."""
+class NumpyPlant(HeldOutputSlave):
+    """The outputs are states (and accelerations of the held force, which the master sets
+    before the step): none depends on the inputs at the same instant."""
 
-    def __init__(self, name, unit=None, **kwargs):
-        super().__init__(name, **kwargs)
-        self.unit = unit
-
-    def to_xml(self) -> Element:
-        node = super().to_xml()
-        if self.unit is not None:
-            node.find("Real").set("unit", self.unit)
-        return node
-
-
-class NumpyPlant(Fmi2Slave):
     author = "CFABC reference implementation contributors"
     description = "Linear heave/pitch/roll body on four spring-damper struts, stepped with numpy (a test plant)"
+    UNITS = si_units("N", "N/m", "N.s/m", "kg", "kg.m2", "m", "m/s", "m/s2", "rad", "rad/s", "rad/s2")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -140,25 +116,6 @@ class NumpyPlant(Fmi2Slave):
     def output(self, name, unit, getter):
         self.register_variable(UnitReal(name, unit=unit, causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous, getter=getter))
-
-    def to_xml(self, model_options=dict()) -> Element:
-        root = super().to_xml(model_options)
-        # UnitDefinitions follow CoSimulation in the FMI 2.0 schema's element order.
-        units = Element("UnitDefinitions")
-        for name, exponents in UNITS.items():
-            unit = SubElement(units, "Unit", {"name": name})
-            SubElement(unit, "BaseUnit", {k: str(v) for k, v in exponents.items()})
-        root.insert(list(root).index(root.find("CoSimulation")) + 1, units)
-        # The outputs are states (and accelerations of the held force, which the master
-        # sets before the step): none depends on the inputs at the same instant.
-        structure = root.find("ModelStructure")
-        outputs = structure.find("Outputs")
-        if outputs is not None:
-            initial = SubElement(structure, "InitialUnknowns")
-            for unknown in outputs:
-                unknown.set("dependencies", "")
-                SubElement(initial, "Unknown", {"index": unknown.get("index"), "dependencies": ""})
-        return root
 
     def exit_initialization_mode(self):
         p = self.params

@@ -18,14 +18,14 @@ The force is computed in doStep from the inputs at the start of the step and hel
 over the next step (a sampled controller), so the outputs do not depend on the
 inputs at the same instant: ``dependencies=""``, as for CfabcController.
 
-Build: ``python -m pythonfmu build -f skyhook.py -d <dir>`` writes ``Skyhook.fmu``.
-PythonFMU 0.7 has no units; this module adds them (UnitDefinitions and the
+Build: ``fmu_helpers.build_pythonfmu`` (``python -m pythonfmu build -f skyhook.py
+../pythonfmu_support.py -d <dir>`` with ``..`` on PYTHONPATH) writes ``Skyhook.fmu``.
+PythonFMU 0.7 has no units; ``pythonfmu_support`` adds them (UnitDefinitions and the
 ``unit`` attribute), since the interface fixes names *and* units.
 """
 
-from xml.etree.ElementTree import Element, SubElement
-
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu import Fmi2Causality, Fmi2Variability
+from pythonfmu_support import InterfaceController, si_units
 
 STATIONS = (1, 2, 3, 4)
 LX = (2.8, 2.8, -2.0, -2.0)
@@ -33,84 +33,20 @@ LY = (-1.0, 1.0, -1.0, 1.0)
 C_SKY = 3.0e4
 RATING = 80e3
 
-# name -> SI exponents of the FMI 2.0 BaseUnit
-UNITS = {
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "N.s/m": {"kg": 1, "s": -1},
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "rad/s": {"rad": 1, "s": -1},
-}
 
-
-class UnitReal(Real):
-    """A PythonFMU Real with a unit attribute."""
-
-    def __init__(self, name, unit=None, **kwargs):
-        super().__init__(name, **kwargs)
-        self.unit = unit
-
-    def to_xml(self) -> Element:
-        node = super().to_xml()
-        if self.unit is not None:
-            node.find("Real").set("unit", self.unit)
-        return node
-
-
-class Skyhook(Fmi2Slave):
+class Skyhook(InterfaceController):
     author = "CFABC reference implementation contributors"
     description = ("Skyhook damper for the HeavyVehicle7Dof plant: F_i = -c (vz - lx_i pitchRate "
                    "+ ly_i rollRate), clipped to the actuator rating")
+    UNITS = si_units("N", "N.s/m", "m", "m/s", "rad/s")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.values = {}
-
-        def add(name, unit, causality, variability, start=None, description=None):
-            self.values[name] = 0.0 if start is None else float(start)
-            setter = None
-            if causality != Fmi2Causality.output:
-                def setter(value, name=name):
-                    self.values[name] = float(value)
-            self.register_variable(UnitReal(
-                name, unit=unit, causality=causality, variability=variability, start=start,
-                description=description, getter=lambda name=name: self.values[name], setter=setter))
-
-        for name, unit, meaning in (("body.vz", "m/s", "Measured body heave velocity, up positive"),
-                                    ("body.pitchRate", "rad/s", "Measured pitch rate, positive lowers the front"),
-                                    ("body.rollRate", "rad/s", "Measured roll rate, positive raises the left side")):
-            add(name, unit, Fmi2Causality.input, Fmi2Variability.continuous, 0.0, meaning)
-        for i in STATIONS:
-            add(f"actuator[{i}].force", "N", Fmi2Causality.output, Fmi2Variability.continuous,
-                description=f"Actuator force at station {i}, positive pushes the body up")
-        add("skyhook.c", "N.s/m", Fmi2Causality.parameter, Fmi2Variability.fixed, C_SKY,
-            "Skyhook damping coefficient per station")
-        add("actuator.rating", "N", Fmi2Causality.parameter, Fmi2Variability.fixed, RATING,
-            "Per-actuator force rating (the force is clipped to +-rating)")
-        for i, (lx, ly) in enumerate(zip(LX, LY), start=1):
-            add(f"nominal.lx[{i}]", "m", Fmi2Causality.parameter, Fmi2Variability.fixed, lx,
-                f"Signed x coordinate of station {i} from the CG (front positive)")
-            add(f"nominal.ly[{i}]", "m", Fmi2Causality.parameter, Fmi2Variability.fixed, ly,
-                f"Signed y coordinate of station {i} from the CG (left positive)")
-
-    def to_xml(self, model_options=dict()) -> Element:
-        root = super().to_xml(model_options)
-        # UnitDefinitions follow CoSimulation in the FMI 2.0 schema's element order.
-        units = Element("UnitDefinitions")
-        for name, exponents in UNITS.items():
-            unit = SubElement(units, "Unit", {"name": name})
-            SubElement(unit, "BaseUnit", {k: str(v) for k, v in exponents.items()})
-        position = list(root).index(root.find("CoSimulation")) + 1
-        root.insert(position, units)
-        # The outputs are held over a step: no direct dependency on the inputs.
-        structure = root.find("ModelStructure")
-        outputs = structure.find("Outputs")
-        if outputs is not None:
-            initial = SubElement(structure, "InitialUnknowns")
-            for unknown in outputs:
-                unknown.set("dependencies", "")
-                SubElement(initial, "Unknown", {"index": unknown.get("index"), "dependencies": ""})
-        return root
+        self.add_body_rates()
+        self.add_forces(STATIONS)
+        self.add("skyhook.c", "N.s/m", Fmi2Causality.parameter, Fmi2Variability.fixed, C_SKY,
+                 "Skyhook damping coefficient per station")
+        self.add_rating_and_geometry(RATING, LX, LY)
 
     def force(self, i: int) -> float:
         v = self.values
