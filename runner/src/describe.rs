@@ -124,7 +124,7 @@ pub fn describe(path: &Path, limits: &Limits) -> Result<String> {
                     json_string(&c.source),
                     json_string(c.fmu.model_identifier()),
                     c.fmu.fmi_version().as_str(),
-                    json_string(&c.md.generation_tool)
+                    json_string(&c.fmu.info().generation_tool)
                 )
             })
             .collect();
@@ -143,7 +143,7 @@ pub fn describe(path: &Path, limits: &Limits) -> Result<String> {
         let _ = writeln!(s, "  \"components\": [\n{}\n  ]", components.join(",\n"));
     } else {
         let fmu = Fmu::load_with(path, limits)?;
-        let md = mdinfo::read(path, limits.max_unpacked_bytes)?;
+        let md = fmu.info();
         let _ = writeln!(s, "  \"kind\": \"fmu\",");
         let _ = writeln!(s, "  \"path\": {},", json_string(&shown));
         let _ = writeln!(s, "  \"name\": {},", json_string(fmu.model_identifier()));
@@ -155,7 +155,7 @@ pub fn describe(path: &Path, limits: &Limits) -> Result<String> {
             "  \"defaultExperiment\": {},",
             experiment(None, fmu.default_stop_time(), fmu.default_step())
         );
-        let _ = writeln!(s, "  \"variables\": {},", rows_json(&fmu_rows(&fmu, &md)));
+        let _ = writeln!(s, "  \"variables\": {},", rows_json(&fmu_rows(&fmu, md)));
         let _ = writeln!(s, "  \"components\": []");
     }
     s.push_str("}\n");

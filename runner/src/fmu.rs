@@ -24,6 +24,7 @@ use crate::archive::{self, Limits};
 use crate::error::{Error, Result};
 use crate::logcap;
 use crate::md3;
+use crate::mdinfo::{self, MdInfo};
 pub use crate::types::{Causality, Kind, VarType, Variability};
 
 /// The FMI standard of an FMU, from its modelDescription.xml.
@@ -111,6 +112,9 @@ pub struct Fmu {
     by_name: HashMap<String, usize>,
     default_stop: Option<f64>,
     default_step: Option<f64>,
+    /// Units, starts, ranges, dependencies and the generating tool, for SSP systems,
+    /// `describe` and the PythonFMU logging guard.
+    info: MdInfo,
 }
 
 impl std::fmt::Debug for Fmu {
@@ -186,6 +190,10 @@ impl Fmu {
                 version: peek.fmi_version,
             });
         };
+        let info = mdinfo::parse(&xml).map_err(|detail| Error::ModelDescription {
+            path: path.clone(),
+            detail,
+        })?;
         let by_name = loaded
             .variables
             .iter()
@@ -193,6 +201,7 @@ impl Fmu {
             .map(|(i, v)| (v.name.clone(), i))
             .collect();
         Ok(Fmu {
+            info,
             path,
             import: loaded.import,
             model_identifier: loaded.model_identifier,
@@ -205,6 +214,11 @@ impl Fmu {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// What the model description says beyond the variable table.
+    pub fn info(&self) -> &MdInfo {
+        &self.info
     }
 
     pub fn fmi_version(&self) -> FmiVersion {
@@ -247,6 +261,18 @@ impl Fmu {
     /// A new Co-Simulation instance playing `role` ("plant", "controller"). FMI 3.0
     /// instances are created without Event Mode, early return or intermediate update.
     pub fn instantiate(&self, role: &str, logging_on: bool) -> Result<Slave<'_>> {
+        // PythonFMU 0.7 logs with a NULL category, which rust-fmi 0.8's FMI 2.0 logger
+        // callback dereferences (a segfault); PythonFMUs therefore run with logging off.
+        let logging_on = if logging_on && self.info.is_python_fmu() {
+            eprintln!(
+                "cosim-run: warning: {role} {} is a PythonFMU: its log stays off (PythonFMU 0.7 logs with a NULL \
+                 category, which rust-fmi 0.8 cannot take)",
+                self.model_identifier
+            );
+            false
+        } else {
+            logging_on
+        };
         let label = format!("{role} {}", self.model_identifier);
         let instance_name = logcap::unique_name(role);
         let fail = |detail: String| {

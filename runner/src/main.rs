@@ -35,7 +35,7 @@ fn write_to(sink: &Sink, what: impl FnOnce(&mut dyn Write) -> io::Result<()>) ->
 
 /// Loads each path as an FMU or an SSP system.
 enum Loaded {
-    Fmu(Box<Fmu>, Box<cosim_runner::mdinfo::MdInfo>),
+    Fmu(Box<Fmu>),
     System(Box<cosim_runner::ssp::LoadedSystem>),
 }
 
@@ -43,9 +43,7 @@ fn load(path: &std::path::Path, args: &RunArgs) -> Result<Loaded> {
     if ssp::is_system(path) {
         return Ok(Loaded::System(Box::new(ssp::load(path, &args.limits)?)));
     }
-    let fmu = Fmu::load_with(path, &args.limits)?;
-    let md = cosim_runner::mdinfo::read(path, args.limits.max_unpacked_bytes)?;
-    Ok(Loaded::Fmu(Box::new(fmu), Box::new(md)))
+    Ok(Loaded::Fmu(Box::new(Fmu::load_with(path, &args.limits)?)))
 }
 
 /// Two FMUs take the pair master of `sim`; anything with a system, the network.
@@ -72,7 +70,7 @@ fn simulate(args: &RunArgs) -> Result<RunResult> {
     let sides: Vec<Side> = loaded
         .iter()
         .map(|l| match l {
-            Loaded::Fmu(fmu, md) => Side::Fmu { fmu, md },
+            Loaded::Fmu(fmu) => Side::Fmu(fmu),
             Loaded::System(s) => Side::System(s),
         })
         .collect();

@@ -8,13 +8,10 @@
 //! loops) and for `cosim-run describe`.
 
 use std::collections::HashMap;
-use std::io::Read as _;
-use std::path::Path;
 
 use quick_xml::events::Event;
 use quick_xml::Reader;
 
-use crate::error::{Error, Result};
 use crate::md3::{attributes, get};
 use crate::units::Unit;
 
@@ -83,43 +80,6 @@ pub fn base_unit(unit: &str, attrs: &[(String, String)]) -> std::result::Result<
         factor,
         offset,
     })
-}
-
-/// Reads the modelDescription.xml of the FMU file `fmu` (at most `limit` bytes of it).
-pub fn read(fmu: &Path, limit: u64) -> Result<MdInfo> {
-    let file = std::fs::File::open(fmu).map_err(|source| Error::Io {
-        path: fmu.to_path_buf(),
-        what: "open",
-        source,
-    })?;
-    let archive_err = |source| Error::Archive {
-        path: fmu.to_path_buf(),
-        source,
-    };
-    let mut zip = zip::ZipArchive::new(file).map_err(archive_err)?;
-    let entry = zip.by_name("modelDescription.xml").map_err(archive_err)?;
-    let mut text = String::new();
-    entry
-        .take(limit.saturating_add(1))
-        .read_to_string(&mut text)
-        .map_err(|source| Error::Io {
-            path: fmu.to_path_buf(),
-            what: "read modelDescription.xml",
-            source,
-        })?;
-    let bad = |detail: String| Error::ModelDescription {
-        path: fmu.to_path_buf(),
-        detail,
-    };
-    if text.len() as u64 > limit {
-        return Err(bad(format!("modelDescription.xml is larger than {limit} bytes")));
-    }
-    if text.contains("<!DOCTYPE") {
-        return Err(bad(
-            "a DOCTYPE declaration is not allowed (entity definitions are refused)".into(),
-        ));
-    }
-    parse(&text).map_err(bad)
 }
 
 /// The FMI 3.0 variable elements and the FMI 2.0 type elements.

@@ -27,7 +27,6 @@ use std::time::Instant;
 
 use crate::error::{Error, Result};
 use crate::fmu::{Causality, Fmu, Kind, Port, Slave, Slot, Value, VarType};
-use crate::mdinfo::MdInfo;
 use crate::metrics;
 use crate::sim::{self, Connection, RunConfig, RunResult, ROLES};
 use crate::ssp::ssd::{self, ConnKind, ConnType, ParamValue, Transform};
@@ -102,7 +101,6 @@ fn apply_value(steps: &[Step], v: &Value) -> Value {
 #[derive(Clone, Copy, Debug)]
 pub struct Member<'a> {
     pub fmu: &'a Fmu,
-    pub md: &'a MdInfo,
     /// Index into [`ROLES`] of the side it belongs to, in a pair.
     pub side: usize,
 }
@@ -110,7 +108,7 @@ pub struct Member<'a> {
 /// One side of a run: an FMU, or an SSP system.
 #[derive(Clone, Copy, Debug)]
 pub enum Side<'a> {
-    Fmu { fmu: &'a Fmu, md: &'a MdInfo },
+    Fmu(&'a Fmu),
     System(&'a LoadedSystem),
 }
 
@@ -233,14 +231,7 @@ impl<'a> Builder<'a> {
                         .component(&path)
                         .ok_or_else(|| self.ssp_err(id, format!("component '{path}' was not loaded")))?;
                     let lc = &loaded.components[index];
-                    let k = self.add_component(
-                        Member {
-                            fmu: &lc.fmu,
-                            md: &lc.md,
-                            side,
-                        },
-                        path.clone(),
-                    );
+                    let k = self.add_component(Member { fmu: &lc.fmu, side }, path.clone());
                     self.check_component_connectors(id, k, c)?;
                     for conn in &c.connectors {
                         if let Some(u) = conn.ty.unit() {
@@ -388,7 +379,7 @@ impl<'a> Builder<'a> {
         self.declared_units
             .get(&(k, name.clone()))
             .cloned()
-            .or_else(|| self.members[k].md.var(name).and_then(|v| v.unit.clone()))
+            .or_else(|| self.members[k].fmu.info().var(name).and_then(|v| v.unit.clone()))
     }
 
     fn find_unit(&self, sys: usize, name: &str, near: Option<usize>) -> Option<Unit> {
@@ -397,14 +388,14 @@ impl<'a> Builder<'a> {
             return Some(u.clone());
         }
         if let Some(k) = near {
-            if let Some(u) = self.members[k].md.units.get(name) {
+            if let Some(u) = self.members[k].fmu.info().units.get(name) {
                 return Some(u.clone());
             }
         }
         self.members
             .iter()
             .filter(|m| m.side == side)
-            .find_map(|m| m.md.units.get(name).cloned())
+            .find_map(|m| m.fmu.info().units.get(name).cloned())
     }
 
     fn add_connection(&mut self, sys: usize, c: &ssd::Connection, _loaded: &LoadedSystem) -> Result<()> {
@@ -916,7 +907,12 @@ impl<'a> Builder<'a> {
             let input_vr = fmu.variables()[j].vr;
             for &(k, i) in linked_outputs.iter().filter(|(k, _)| *k == l) {
                 let name = &fmu.variables()[i].name;
-                let depends = match self.members[k].md.var(name).and_then(|v| v.dependencies.as_ref()) {
+                let depends = match self.members[k]
+                    .fmu
+                    .info()
+                    .var(name)
+                    .and_then(|v| v.dependencies.as_ref())
+                {
                     None => true,
                     Some(deps) => deps.contains(&input_vr),
                 };
@@ -982,7 +978,7 @@ impl<'a> Builder<'a> {
 /// FMUs (SSP 1.0 leaves the step to the master).
 fn default_step(side: &Side) -> Option<f64> {
     match side {
-        Side::Fmu { fmu, .. } => fmu.default_step(),
+        Side::Fmu(fmu) => fmu.default_step(),
         Side::System(l) => l
             .components
             .iter()
@@ -993,7 +989,7 @@ fn default_step(side: &Side) -> Option<f64> {
 
 fn default_stop(side: &Side) -> Option<f64> {
     match side {
-        Side::Fmu { fmu, .. } => fmu.default_stop_time(),
+        Side::Fmu(fmu) => fmu.default_stop_time(),
         Side::System(l) => l
             .ssd
             .stop_time
@@ -1008,8 +1004,8 @@ impl NetPlan {
         let mut b = Builder::new();
         for (side, s) in sides.iter().enumerate() {
             match s {
-                Side::Fmu { fmu, md } => {
-                    let k = b.add_component(Member { fmu, md, side }, String::new());
+                Side::Fmu(fmu) => {
+                    let k = b.add_component(Member { fmu, side }, String::new());
                     b.tops.push(Top::Fmu(k));
                 }
                 Side::System(l) => {
@@ -1460,7 +1456,7 @@ impl NetPlan {
 
 fn side_name(s: &Side) -> String {
     match s {
-        Side::Fmu { fmu, .. } => fmu.model_identifier().to_owned(),
+        Side::Fmu(fmu) => fmu.model_identifier().to_owned(),
         Side::System(l) => l.name().to_owned(),
     }
 }
@@ -1470,7 +1466,7 @@ pub fn member_fmus<'a>(sides: &[Side<'a>]) -> Vec<&'a Fmu> {
     let mut out = Vec::new();
     for s in sides {
         match s {
-            Side::Fmu { fmu, .. } => out.push(*fmu),
+            Side::Fmu(fmu) => out.push(*fmu),
             Side::System(l) => out.extend(l.components.iter().map(|c| &c.fmu)),
         }
     }
@@ -1609,7 +1605,7 @@ pub fn describe_system(system: &LoadedSystem) -> Result<Vec<ConnectorInfo>> {
         };
         let info = behind.as_ref().and_then(|(k, j, _)| {
             let name = &b.members[*k].fmu.variables()[*j].name;
-            b.members[*k].md.var(name)
+            b.members[*k].fmu.info().var(name)
         });
         let steps = behind.as_ref().map(|(_, _, s)| s.as_slice()).unwrap_or(&[]);
         let start = match bound.get(&node) {

@@ -756,3 +756,17 @@ def test_flat_ssp_is_valid_and_folds_the_units(built):
     assert factors[("Chassis.Heave", "body.z")] == pytest.approx(-1e-3, rel=1e-15)
     assert factors[("Chassis.Pitch", "body.pitch")] == pytest.approx(-DEG, rel=1e-15)
     assert factors[("actuator[1].force", "Strut.FR.Force")] == pytest.approx(-1e-3, rel=1e-15)
+
+
+@needs_controller
+def test_fmu_logging_with_a_pythonfmu_that_fails_is_an_error_not_a_crash(built, runs_ssp):
+    """PythonFMU 0.7 logs with a NULL category, which rust-fmi 0.8's logger dereferences:
+    cosim-run keeps a PythonFMU's log off (and says so) instead of crashing with SIGSEGV."""
+    env = dict(os.environ, LD_PRELOAD=libpython())
+    proc = subprocess.run([str(runs_ssp), "--plant", str(built["ForeignTruck"]), "--controller", str(CONTROLLER_FMU),
+                           "--stop-time", "0.01", "--start-values", "plant:Road.Bump.Track=5", "--fmu-logging"],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 1, f"rc {proc.returncode}: {proc.stderr[-2000:]}"
+    lines = proc.stderr.splitlines()
+    assert any("ForeignTruck is a PythonFMU: its log stays off" in line for line in lines), proc.stderr
+    assert lines[-1].startswith("cosim-run: error: plant ForeignTruck: fmi2SetInteger returned"), lines[-1]

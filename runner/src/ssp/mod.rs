@@ -14,7 +14,6 @@ use std::path::{Component as PathPart, Path, PathBuf};
 use crate::archive::{self, Limits};
 use crate::error::{Error, Result};
 use crate::fmu::Fmu;
-use crate::mdinfo::{self, MdInfo};
 
 /// The file name of the system structure at the root of an SSP.
 pub const SSD_FILE: &str = "SystemStructure.ssd";
@@ -26,7 +25,6 @@ pub struct LoadedComponent {
     pub path: String,
     pub source: String,
     pub fmu: Fmu,
-    pub md: MdInfo,
 }
 
 /// A system with everything it references, read before anything is instantiated.
@@ -147,12 +145,10 @@ impl Loader<'_> {
                         ));
                     }
                     let fmu = Fmu::load_with(&file, self.limits)?;
-                    let md = mdinfo::read(&file, self.limits.max_unpacked_bytes)?;
                     self.components.push(LoadedComponent {
                         path: name,
                         source: c.source.clone(),
                         fmu,
-                        md,
                     });
                 }
                 ssd::Element::System(s) => self.system(&format!("{name}."), s)?,
@@ -221,7 +217,7 @@ impl LoadedSystem {
     }
 
     pub fn is_python(&self) -> bool {
-        self.components.iter().any(|c| c.md.is_python_fmu())
+        self.components.iter().any(|c| c.fmu.info().is_python_fmu())
     }
 }
 
