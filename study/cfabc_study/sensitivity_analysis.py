@@ -16,7 +16,7 @@ import pandas as pd
 
 from . import metrics as mt
 from . import names as N
-from .sensitivity import BASELINES, FACTORS, MORRIS_LEVELS, STRATEGIES, problem
+from .sensitivity_design import BASELINES, FACTORS, MORRIS_LEVELS, STRATEGIES, problem
 from .study import PAPER_REDUCTION
 
 #: the per-run metrics a point carries for each strategy (as METRIC_strategy)

@@ -29,7 +29,7 @@ from matplotlib.ticker import FuncFormatter, NullFormatter
 from . import names as N
 from . import sensitivity_analysis as sa
 from .report import render_markdown
-from .sensitivity import BASELINES, FACTOR_BY_KEY, FACTORS, HARDENING_SHARE, STRATEGIES, Factor
+from .sensitivity_design import BASELINES, FACTOR_BY_KEY, FACTORS, HARDENING_SHARE, STRATEGIES, Factor
 from .study import PAPER_REDUCTION
 
 TABLE = "sensitivity_runs.parquet"

@@ -22,6 +22,7 @@ import pandas as pd
 import pytest
 from cfabc_study import sensitivity as S
 from cfabc_study import sensitivity_analysis as sa
+from cfabc_study import sensitivity_design as D
 from cfabc_study import sweep
 from conftest import REPO
 # the sweep's tests define what a runner-based command's tests need: one definition
@@ -52,7 +53,7 @@ def reconstruction():
 # --------------------------------------------------------------------------- factors
 
 def test_every_range_is_a_proper_interval():
-    for f in S.FACTORS:
+    for f in D.FACTORS:
         assert f.lo < f.hi, f.key
         assert not f.log or f.lo > 0, f.key
         assert f.basis, f.key
@@ -63,8 +64,8 @@ def test_every_range_is_a_proper_interval():
 @needs_fmus
 def test_the_reconstruction_lies_inside_every_range(reconstruction):
     rec, _, _ = reconstruction
-    assert set(rec.nominal) == set(S.FACTOR_BY_KEY)
-    for f in S.FACTORS:
+    assert set(rec.nominal) == set(D.FACTOR_BY_KEY)
+    for f in D.FACTORS:
         assert f.lo <= rec.nominal[f.key] <= f.hi, f.key
 
 
@@ -97,11 +98,11 @@ def test_every_factor_reaches_the_fmus(reconstruction):
     """No factor is a no-op: moving it within its range changes a start value of CFABC's run,
     and of CBC's unless CFABC alone reads it."""
     rec, _, _ = reconstruction
-    for f in S.FACTORS:
+    for f in D.FACTORS:
         moved = {**rec.nominal, f.key: f.hi if rec.nominal[f.key] != f.hi else f.lo}
         for strategy in ("cfabc", "cbc"):
             changed = S.start_values(moved, rec, strategy, 1) != S.start_values(rec.nominal, rec, strategy, 1)
-            assert changed == (strategy == "cfabc" or f.key not in S.CFABC_ONLY), (f.key, strategy)
+            assert changed == (strategy == "cfabc" or f.key not in D.CFABC_ONLY), (f.key, strategy)
 
 
 @needs_fmus
@@ -192,7 +193,7 @@ def test_the_study_writes_its_table_report_and_figures(small):
 @needs_runner_or_cargo
 def test_the_run_table_has_every_factor_and_finite_results(small):
     table = small["table"]
-    for f in S.FACTORS:
+    for f in D.FACTORS:
         assert f.key in table.columns, f.key
     for k in ("eps", "k1", "zw"):  # the sampled factors also carry their SALib coordinates
         assert table.loc[table["phase"] == "morris", f"x_{k}"].notna().all()
