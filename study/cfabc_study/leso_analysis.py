@@ -621,13 +621,14 @@ def figure(f: Findings, path: Path) -> Path:
     ax.plot([m.freq for _, m in f.locus], [m.damping for _, m in f.locus], ":", color="tab:purple", lw=1.4,
             label=f"w_o = {f.gains.wo:g}: + g e_c in alpha, g = 0..{f.locus[-1][0]:.0f} 1/s")
     ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_xlim(0, 20)
+    ax.set_xlim(0, 23)
+    ax.set_ylim(-0.05, 1.25)
     ax.set_xlabel("mode frequency [Hz]")
     ax.set_ylabel("damping ratio")
     ax.set_title("(b) poles of the linear loop; circled: wheel hop (> 50 % of the\n"
                  f"energy in the wheels); g = {f.hopf[0]:.0f} 1/s puts one at {f.hopf[1]:.1f} Hz on the axis",
                  fontsize=10)
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="upper right")
     ax.grid(alpha=0.3)
 
     wk = mt.weighting_response(mt.WK, f.freqs)
