@@ -1089,6 +1089,79 @@ impl<M: FmuModel> Instance<M> {
         Ok(Status::Ok)
     }
 
+    /// `fmi2GetDirectionalDerivative` / `fmi3GetDirectionalDerivative`: `sensitivity` =
+    /// J * `seed`, J the Jacobian of the `unknowns` (Real outputs and state derivatives)
+    /// with respect to the `knowns` (Real inputs and continuous states), at the current
+    /// point. Every reference and seed is checked before the model is touched.
+    pub fn directional_derivative(
+        &mut self,
+        function: &'static str,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+    ) -> Result<Status, FmiError> {
+        self.require(function, allowed::DIRECTIONAL_DERIVATIVE)?;
+        if !M::DIRECTIONAL_DERIVATIVES {
+            return Err(FmiError::Unsupported {
+                function,
+                message: match self.api {
+                    Api::Fmi2 => "providesDirectionalDerivative is false",
+                    Api::Fmi3 => "providesDirectionalDerivatives is false",
+                },
+            });
+        }
+        let is_state = |i: usize| self.states.iter().any(|&(x, _)| x == i);
+        for &vr in knowns {
+            let known = self
+                .table
+                .index_of(ValueKind::Real, vr)
+                .is_some_and(|i| self.table.variables[i].causality == Causality::Input || is_state(i));
+            if !known {
+                return Err(FmiError::InvalidArgument {
+                    function,
+                    message: format!("known value reference {vr} is not a Real input or continuous state"),
+                });
+            }
+        }
+        if let Some(k) = seed.iter().position(|x| !x.is_finite()) {
+            return Err(FmiError::InvalidArgument {
+                function,
+                message: format!(
+                    "the seed of known {} is {}, not a finite number",
+                    knowns[k],
+                    Num(seed[k])
+                ),
+            });
+        }
+        for &vr in unknowns {
+            let unknown = self.table.index_of(ValueKind::Real, vr).is_some_and(|i| {
+                let v = &self.table.variables[i];
+                v.causality == Causality::Output || v.derivative_of.is_some() || is_state(i)
+            });
+            if !unknown {
+                return Err(FmiError::InvalidArgument {
+                    function,
+                    message: format!("unknown value reference {vr} is not a Real output or state derivative"),
+                });
+            }
+        }
+        self.model
+            .begin_tangents(self.time, knowns, seed)
+            .map_err(|e| model_error(function, self.time, e))?;
+        for (vr, out) in unknowns.iter().zip(sensitivity.iter_mut()) {
+            if let Some(get) = self
+                .table
+                .lookup(ValueKind::Real, *vr)
+                .and_then(|v| f64::getter(&v.access))
+            {
+                *out = get(&self.model);
+            }
+        }
+        self.model.end_tangents();
+        Ok(Status::Ok)
+    }
+
     /// FMI 3.0: the number of continuous states, or with `states` false of event indicators (none).
     pub fn number_of(&self, function: &'static str, states: bool) -> Result<usize, FmiError> {
         self.require_interface(function, Interface::ModelExchange)?;

@@ -127,6 +127,24 @@ pub trait FmuModel: Clone + Serialize + DeserializeOwned + Send + 'static {
         Ok(None)
     }
 
+    /// Whether the model provides exact directional derivatives of its outputs and state
+    /// derivatives with respect to its inputs and continuous states
+    /// (`providesDirectionalDerivative(s)`, in both interfaces).
+    const DIRECTIONAL_DERIVATIVES: bool = false;
+
+    /// Directional derivatives: computes, at the current point (`time`, the continuous
+    /// states and the inputs now set), the tangent of every output and state derivative
+    /// for the direction `seed` on `knowns` (value references of Real inputs and
+    /// continuous states, checked by the runtime; a known named twice adds up), and makes
+    /// the tangents what the getters of those variables read until
+    /// [`FmuModel::end_tangents`]. On error nothing changes.
+    fn begin_tangents(&mut self, _time: f64, _knowns: &[u32], _seed: &[f64]) -> Result<(), Self::Error> {
+        Ok(())
+    }
+
+    /// Puts back the values that [`FmuModel::begin_tangents`] replaced.
+    fn end_tangents(&mut self) {}
+
     /// Called on a model decoded from a serialized FMU state before it is accepted: the
     /// bytes are well framed but may be corrupt, so check them and rebuild whatever is
     /// derived from parameters instead of trusting it. An error refuses the state.
@@ -146,9 +164,13 @@ pub fn describe<M: FmuModel>() -> ModelDescription {
         author: "CFABC reference implementation contributors".to_string(),
         version: env!("CARGO_PKG_VERSION").to_string(),
         generation_tool: concat!("fmi-runtime ", env!("CARGO_PKG_VERSION")).to_string(),
-        capabilities: CoSimulationCapabilities::default(),
+        capabilities: CoSimulationCapabilities {
+            provides_directional_derivative: M::DIRECTIONAL_DERIVATIVES,
+            ..Default::default()
+        },
         model_exchange: M::MODEL_EXCHANGE.then(|| model_description::ModelExchangeCapabilities {
             in_fmi3: M::MODEL_EXCHANGE_FMI3,
+            provides_directional_derivative: M::DIRECTIONAL_DERIVATIVES,
             ..Default::default()
         }),
         default_experiment: M::DEFAULT_EXPERIMENT,

@@ -515,6 +515,16 @@ impl<M: FmuModel> Table<M> {
             .collect()
     }
 
+    /// The position in the table of the variable of `kind` with reference `vr`.
+    pub fn index_of(&self, kind: ValueKind, vr: u32) -> Option<usize> {
+        match kind {
+            ValueKind::Real => &self.real,
+            ValueKind::Integer => &self.integer,
+            ValueKind::Boolean => &self.boolean,
+        }
+        .get(vr)
+    }
+
     pub fn lookup(&self, kind: ValueKind, vr: u32) -> Option<&Variable<M>> {
         let index = match kind {
             ValueKind::Real => &self.real,

@@ -5,7 +5,7 @@ use fmi_runtime::model_description::{DefaultExperiment, DependencyKind, Terminal
 use fmi_runtime::{integer, real, FmuModel, Variables};
 use serde::{Deserialize, Serialize};
 use vehicle_model::{
-    names, ContinuousCache, Plant, PlantError, PlantOutputs, PlantParams, ProfileSide, RoadPoint, RoadSource,
+    names, ContinuousCache, Plant, PlantError, PlantOutputs, PlantParams, ProfileSide, RoadPoint, RoadSource, Seed,
 };
 
 /// The FMU's model object: the parameters the master sets, the running plant, the
@@ -27,7 +27,15 @@ pub struct PlantFmu {
     /// Model Exchange: the road as a function of time; rebuilt when missing.
     #[serde(skip)]
     continuous: ContinuousCache,
+    /// The outputs and derivatives that the tangents of a directional derivative stand in
+    /// for while the runtime reads them (see `FmuModel::begin_tangents`).
+    #[serde(skip)]
+    stashed: Option<(PlantOutputs, [f64; 14])>,
 }
+
+/// The value references of the continuous states, in the order of [`Plant::state`]: the
+/// body outputs and the wheel outputs of the table.
+const STATE_VRS: [u32; STATES] = [100, 103, 106, 141, 142, 143, 144, 101, 104, 107, 151, 152, 153, 154];
 
 /// The number of continuous states: heave, pitch, roll and four wheel heights, and their rates.
 pub const STATES: usize = 14;
@@ -268,6 +276,7 @@ impl FmuModel for PlantFmu {
             derivatives,
             event_time: 0.0,
             continuous: ContinuousCache::default(),
+            stashed: None,
         }
     }
 
@@ -804,6 +813,52 @@ impl FmuModel for PlantFmu {
 
     fn derivatives(&self, dx: &mut [f64]) {
         dx.copy_from_slice(&self.derivatives[..dx.len()]);
+    }
+
+    const DIRECTIONAL_DERIVATIVES: bool = true;
+
+    fn begin_tangents(&mut self, time: f64, knowns: &[u32], seed: &[f64]) -> Result<(), PlantError> {
+        let mut direction = Seed::default();
+        for (&vr, &v) in knowns.iter().zip(seed) {
+            match vr {
+                1..=4 => direction.forces[vr as usize - 1] += v,
+                5..=8 => direction.road[vr as usize - 5].z += v,
+                9..=12 => direction.road[vr as usize - 9].vz += v,
+                _ => match STATE_VRS.iter().position(|&s| s == vr) {
+                    Some(k) => direction.state[k] += v,
+                    None => {
+                        return Err(PlantError::InvalidParameter {
+                            name: format!("value reference {vr}"),
+                            value: v,
+                            reason: "is no known of a directional derivative (an input or a continuous state)",
+                        })
+                    }
+                },
+            }
+        }
+        let state = self.plant.state();
+        let mut tangent = PlantOutputs::default();
+        let derivatives = self.plant.evaluate_tangent(
+            &mut self.continuous,
+            time,
+            self.event_time,
+            &state,
+            &self.forces,
+            &self.road_input,
+            &direction,
+            &mut tangent,
+        )?;
+        let outputs = std::mem::replace(&mut self.outputs, tangent);
+        let values = std::mem::replace(&mut self.derivatives, derivatives);
+        self.stashed = Some((outputs, values));
+        Ok(())
+    }
+
+    fn end_tangents(&mut self) {
+        if let Some((outputs, derivatives)) = self.stashed.take() {
+            self.outputs = outputs;
+            self.derivatives = derivatives;
+        }
     }
 
     fn event_update(&mut self, time: f64) -> Result<Option<f64>, PlantError> {

@@ -176,3 +176,162 @@ fn events_come_at_the_road_grid_and_the_load_time() {
     let (_, info) = ext.new_discrete_states("fmi2NewDiscreteStates").unwrap();
     assert_eq!(info.next_event_time, None, "external road, load already acting");
 }
+
+/// The Jacobian of every output and state derivative with respect to every input and
+/// state, column by column from the directional derivatives (`exact`) or by central
+/// differences of the evaluated model (`false`).
+fn jacobian(i: &mut Instance<PlantFmu>, x: &[f64; STATES], u: &[f64; 12], exact: bool) -> Vec<Vec<f64>> {
+    let md = fmi_runtime::describe::<PlantFmu>();
+    let unknowns: Vec<u32> = md
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::Output || v.derivative.is_some())
+        .map(|v| v.value_reference)
+        .collect();
+    let states: Vec<u32> = (0..STATES).map(|k| vr(&vehicle_model::names::state(k))).collect();
+    let inputs: Vec<u32> = (1..=12).collect();
+    let set = |i: &mut Instance<PlantFmu>, x: &[f64; STATES], u: &[f64; 12]| {
+        i.set_continuous_states("fmi2SetContinuousStates", x).unwrap();
+        i.set(&inputs, u).unwrap();
+    };
+    let mut columns = Vec::new();
+    for (k, &known) in states.iter().chain(&inputs).enumerate() {
+        let mut column = vec![0.0; unknowns.len()];
+        if exact {
+            set(i, x, u);
+            i.directional_derivative("fmi2GetDirectionalDerivative", &unknowns, &[known], &[1.0], &mut column)
+                .unwrap();
+        } else {
+            let value = if k < STATES { x[k] } else { u[k - STATES] };
+            let h = 1e-6 * value.abs().max(if k < STATES { 1e-2 } else { 1.0 });
+            let mut at = |delta: f64| {
+                let (mut xs, mut us) = (*x, *u);
+                if k < STATES {
+                    xs[k] += delta;
+                } else {
+                    us[k - STATES] += delta;
+                }
+                set(i, &xs, &us);
+                let mut out = vec![0.0; unknowns.len()];
+                i.get(&unknowns, &mut out).unwrap();
+                out
+            };
+            let (plus, minus) = (at(h), at(-h));
+            for (c, (p, m)) in column.iter_mut().zip(plus.iter().zip(&minus)) {
+                *c = (p - m) / (2.0 * h);
+            }
+        }
+        columns.push(column);
+    }
+    columns
+}
+
+/// The smallest |relative deflection rate| over the stations of state `x`.
+fn slowest_damper(x: &[f64; STATES]) -> f64 {
+    let p = vehicle_model::PlantParams::default();
+    p.vehicle
+        .stations
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (x[7] - s.lx * x[8] + s.ly * x[9] - x[10 + i]).abs())
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn directional_derivatives_are_the_central_differences_at_many_states() {
+    let mut i = continuous_instance(1);
+    let mut worst: f64 = 0.0;
+    let mut tested = 0;
+    for seed in 1..=40u64 {
+        let x = state(seed);
+        // Away from a damper at rest, where the slope of sqrt(|v|) is steep and a
+        // difference quotient is not a derivative.
+        if slowest_damper(&x) < 0.02 {
+            continue;
+        }
+        tested += 1;
+        let u: [f64; 12] = std::array::from_fn(|k| {
+            if k < 4 {
+                2e3 * (k as f64 - 1.5)
+            } else {
+                0.01 * (k as f64 - 8.0)
+            }
+        });
+        let exact = jacobian(&mut i, &x, &u, true);
+        let fd = jacobian(&mut i, &x, &u, false);
+        // Error relative to the largest entry of the unknown's row, so that an entry that
+        // is zero in one and 1e-12 in the other does not count.
+        let rows = exact[0].len();
+        for r in 0..rows {
+            let scale = exact.iter().map(|c| c[r].abs()).fold(0.0, f64::max).max(1e-12);
+            for (e, f) in exact.iter().zip(&fd) {
+                assert!(e[r].is_finite());
+                worst = worst.max((e[r] - f[r]).abs() / scale);
+            }
+        }
+    }
+    assert!(tested >= 20, "{tested} states tested");
+    eprintln!("directional derivatives against central differences: worst error {worst:.2e} of the row's largest entry over {tested} states");
+    assert!(worst < 1e-6, "{worst:e}");
+}
+
+#[test]
+fn at_rest_the_jacobian_is_finite_and_damps_with_the_linear_term_only() {
+    let mut i = continuous_instance(1);
+    let x = [0.0; STATES];
+    let u = [0.0; 12];
+    let j = jacobian(&mut i, &x, &u, true);
+    assert!(j.iter().flatten().all(|v| v.is_finite()));
+    let mut column = [0.0];
+    i.set_continuous_states("fmi2SetContinuousStates", &x).unwrap();
+    i.directional_derivative(
+        "fmi2GetDirectionalDerivative",
+        &[vr("der(body.vz)")],
+        &[vr("body.vz")],
+        &[1.0],
+        &mut column,
+    )
+    .unwrap();
+    let p = vehicle_model::PlantParams::default();
+    let ca: f64 = p.vehicle.stations.iter().map(|s| s.ca).sum();
+    let mass = p.vehicle.mass * (1.0 + p.load.ratio);
+    assert!((column[0] + ca / mass).abs() < 1e-12 * ca / mass, "{}", column[0]);
+}
+
+#[test]
+fn state_value_references_are_those_of_the_state_names() {
+    let md = fmi_runtime::describe::<PlantFmu>();
+    let derivatives: Vec<_> = md.derivatives().map(|(_, v)| v.derivative.clone().unwrap()).collect();
+    let names: Vec<String> = (0..STATES).map(vehicle_model::names::state).collect();
+    assert_eq!(derivatives, names);
+    // A known that is neither an input nor a state, and a parameter as an unknown: refused.
+    let mut i = continuous_instance(0);
+    let mut out = [0.0];
+    assert!(i
+        .directional_derivative(
+            "fmi2GetDirectionalDerivative",
+            &[vr("body.az")],
+            &[vr("body.mass")],
+            &[1.0],
+            &mut out
+        )
+        .is_err());
+    assert!(i
+        .directional_derivative(
+            "fmi2GetDirectionalDerivative",
+            &[vr("body.mass")],
+            &[vr("body.z")],
+            &[1.0],
+            &mut out
+        )
+        .is_err());
+    assert!(i
+        .directional_derivative(
+            "fmi2GetDirectionalDerivative",
+            &[vr("body.az")],
+            &[vr("body.z")],
+            &[f64::NAN],
+            &mut out
+        )
+        .is_err());
+}

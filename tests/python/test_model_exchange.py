@@ -194,3 +194,61 @@ def test_fmi3_model_exchange_runs_the_same_ode(solver):
     for name in ACCELERATIONS + ["body.z"]:
         scale = max(rms(two[name]), 1e-9)
         assert np.max(np.abs(three[name] - two[name])) <= 1e-6 * scale, name
+
+
+def test_directional_derivatives_are_central_differences_of_the_derivatives(model):
+    """fmi2GetDirectionalDerivative of der(x) with respect to each state, against central
+    differences of fmi2GetDerivatives, at states away from a damper at rest."""
+    fmu, vr = model
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.newDiscreteStates()
+    fmu.enterContinuousTimeMode()
+    der = [vr[f"der({s})"] for s in STATES]
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for _ in range(3):
+        x = np.r_[rng.uniform(-0.02, 0.02, 7), rng.uniform(-0.3, 0.3, 7)]
+        exact = np.empty((14, 14))
+        fd = np.empty((14, 14))
+        for k, state in enumerate(STATES):
+            fmu.setContinuousStates(ptr(x), 14)
+            exact[:, k] = fmu.getDirectionalDerivative(der, [vr[state]], [1.0])
+            h = 1e-6 * max(abs(x[k]), 1e-2)
+            columns = []
+            for sign in (1, -1):
+                xs = x.copy()
+                xs[k] += sign * h
+                fmu.setContinuousStates(ptr(xs), 14)
+                columns.append(vector(fmu.getDerivatives))
+            fd[:, k] = (columns[0] - columns[1]) / (2 * h)
+        scale = np.maximum(np.abs(exact).max(axis=1, keepdims=True), 1e-12)
+        worst = max(worst, float(np.max(np.abs(exact - fd) / scale)))
+    assert worst < 1e-6, worst
+
+
+def test_co_simulation_provides_the_same_jacobian():
+    """In Co-Simulation the directional derivatives are those of the same equations at the
+    communication point: the heave acceleration per newton of any actuator is 1/m."""
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(PLANT_FMU))
+    assert md.coSimulation.providesDirectionalDerivative and md.modelExchange.providesDirectionalDerivative
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzipped = Unzipped.open(PLANT_FMU)
+    try:
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped.directory,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="cs")
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.doStep(0.0, 1e-3)
+        mass = 24000.0 * 1.4
+        for i in range(1, 5):
+            (slope,) = fmu.getDirectionalDerivative([vr["body.az"]], [vr[f"actuator[{i}].force"]], [1.0])
+            assert slope == pytest.approx(1.0 / mass, rel=1e-12)
+        fmu.terminate()
+        fmu.freeInstance()
+    finally:
+        unzipped.remove()

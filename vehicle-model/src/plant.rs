@@ -290,6 +290,82 @@ fn fill_outputs(
     d
 }
 
+/// A seed of [`Plant::evaluate_tangent`]: a direction in the knowns.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Seed {
+    /// On the states, in the order of [`Plant::state`].
+    pub state: [f64; 14],
+    /// On the actuator forces.
+    pub forces: [f64; 4],
+    /// On the external road (road.source = 1).
+    pub road: [RoadPoint; 4],
+}
+
+/// The slope of the passive force with respect to the deflection rate `v`. The damper's
+/// `cb |v|` and `cc sqrt(|v|) sgn(v)` have no derivative at `v == 0` (the square root's is
+/// infinite, and a static equilibrium sits exactly there). The convention at `v == 0` is
+/// the slope of the part that has one, `ca`: the one-sided slopes `ca - cb` and `ca + cb`
+/// of the `|v|` term average to it, and the square root's infinite slope is left out.
+/// For `v != 0` the slope is exact, `ca + cb sgn(v) + cc / (2 sqrt(|v|))`, large near 0
+/// but finite for every finite `v` (about 2e161 cc at the smallest subnormal).
+#[inline]
+pub fn damper_slope(ca: f64, cb: f64, cc: f64, v: f64) -> f64 {
+    if v == 0.0 {
+        return ca;
+    }
+    ca + cb * v.signum() + 0.5 * cc / v.abs().sqrt()
+}
+
+/// The tangent of [`fill_outputs`]: the same station loop, differentiated by hand.
+#[inline(always)]
+fn fill_tangent(
+    c: &Cache,
+    b: &Body,
+    s: &[f64; 14],
+    seed: &Seed,
+    droad: &[RoadPoint; 4],
+    o: &mut PlantOutputs,
+) -> [f64; 14] {
+    let ds = &seed.state;
+    let mut d = [0.0; 14];
+    d[..7].copy_from_slice(&ds[7..]);
+    let (mut fz, mut my, mut mx) = (0.0, 0.0, 0.0);
+    for (i, st) in c.st.iter().enumerate() {
+        let dy = s[0] - st.lx * s[1] + st.ly * s[2] - s[3 + i];
+        let dyd = s[7] - st.lx * s[8] + st.ly * s[9] - s[10 + i];
+        let t_dy = ds[0] - st.lx * ds[1] + st.ly * ds[2] - ds[3 + i];
+        let t_dyd = ds[7] - st.lx * ds[8] + st.ly * ds[9] - ds[10 + i];
+        let t_fp = (st.ka + 3.0 * st.ka_eps * dy * dy) * t_dy + damper_slope(st.ca, st.cb, st.cc, dyd) * t_dyd;
+        let t_ft = st.kw * (droad[i].z - ds[3 + i]) + st.cw * (droad[i].vz - ds[10 + i]);
+        o.deflection[i] = t_dy;
+        o.deflection_rate[i] = t_dyd;
+        o.suspension_force[i] = t_fp;
+        o.tire_force[i] = t_ft;
+        o.wheel_z[i] = ds[3 + i];
+        o.wheel_vz[i] = ds[10 + i];
+        let f = seed.forces[i] - t_fp;
+        fz += f;
+        my -= st.lx * f;
+        mx += st.ly * f;
+        d[10 + i] = (t_ft - f) * st.inv_mu;
+    }
+    // The weight of the extra load is constant: no tangent.
+    d[7] = fz * b.inv_m;
+    d[8] = my * b.inv_iy;
+    d[9] = mx * b.inv_ix;
+    o.body_z = ds[0];
+    o.body_vz = ds[7];
+    o.body_az = d[7];
+    o.pitch = ds[1];
+    o.pitch_rate = ds[8];
+    o.pitch_acc = d[8];
+    o.roll = ds[2];
+    o.roll_rate = ds[9];
+    o.roll_acc = d[9];
+    o.road = *droad;
+    d
+}
+
 #[inline(always)]
 fn axpy(s: &[f64; 14], a: f64, k: &[f64; 14]) -> [f64; 14] {
     std::array::from_fn(|i| s[i] + a * k[i])
@@ -676,6 +752,49 @@ impl Plant {
         external_road: &[RoadPoint; 4],
         o: &mut PlantOutputs,
     ) -> Result<[f64; 14], PlantError> {
+        let (body, road) = self.point(cache, t, event, state, forces, external_road)?;
+        Ok(fill_outputs(&self.cache, body, state, forces, &road, o))
+    }
+
+    /// The directional derivative of [`Plant::evaluate`] at the same point: the tangent of
+    /// every output (in `o`) and of every state derivative (returned) for the seed `ds` on
+    /// the states, `dforces` on the actuator forces and `droad` on the external road
+    /// (which is a known only with `road.source` = 1; the built-in road is a function of
+    /// time). Exact, the forward-mode derivative of the same equations; at zero relative
+    /// damper velocity it follows the convention of [`damper_slope`], so it is never Inf or
+    /// NaN.
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluate_tangent(
+        &self,
+        cache: &mut ContinuousCache,
+        t: f64,
+        event: f64,
+        state: &[f64; 14],
+        forces: &[f64; 4],
+        external_road: &[RoadPoint; 4],
+        seed: &Seed,
+        o: &mut PlantOutputs,
+    ) -> Result<[f64; 14], PlantError> {
+        let (body, _) = self.point(cache, t, event, state, forces, external_road)?;
+        let droad = if self.cache.external {
+            seed.road
+        } else {
+            [RoadPoint::default(); 4]
+        };
+        Ok(fill_tangent(&self.cache, body, state, seed, &droad, o))
+    }
+
+    /// The body and the road of the point (t, event, state, forces, road) of
+    /// [`Plant::evaluate`], with the inputs and the state checked.
+    fn point(
+        &self,
+        cache: &mut ContinuousCache,
+        t: f64,
+        event: f64,
+        state: &[f64; 14],
+        forces: &[f64; 4],
+        external_road: &[RoadPoint; 4],
+    ) -> Result<(&Body, [RoadPoint; 4]), PlantError> {
         let c = &self.cache;
         check_inputs(forces, c.external.then_some(external_road), t)?;
         check_state(c, state, t)?;
@@ -687,8 +806,7 @@ impl Plant {
             self.road_function_at(cache, t, event)?
         };
         let loaded = t > c.load_time || (t >= c.load_time && event >= c.load_time);
-        let body = if loaded { &c.loaded } else { &c.nominal };
-        Ok(fill_outputs(c, body, state, forces, &road, o))
+        Ok((if loaded { &c.loaded } else { &c.nominal }, road))
     }
 
     fn road_function_at(&self, cache: &mut ContinuousCache, t: f64, event: f64) -> Result<[RoadPoint; 4], PlantError> {

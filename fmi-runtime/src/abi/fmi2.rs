@@ -536,20 +536,28 @@ macro_rules! export_fmi2 {
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
                 c: fmi2Component,
-                _unknown: *const fmi2ValueReference,
-                _n_unknown: usize,
-                _known: *const fmi2ValueReference,
-                _n_known: usize,
-                _dv_known: *const fmi2Real,
-                _dv_unknown: *mut fmi2Real,
+                unknown: *const fmi2ValueReference,
+                n_unknown: usize,
+                known: *const fmi2ValueReference,
+                n_known: usize,
+                dv_known: *const fmi2Real,
+                dv_unknown: *mut fmi2Real,
             ) -> fmi2Status {
-                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged; the arrays are not read.
+                // SAFETY: the master's FMI 2.0 contract is forwarded unchanged (one length per
+                // pair of arrays).
                 unsafe {
-                    abi::unsupported::<$model>(
+                    abi::directional_derivative::<$model>(
                         API,
                         c,
                         "fmi2GetDirectionalDerivative",
-                        "providesDirectionalDerivative is false",
+                        unknown,
+                        n_unknown,
+                        known,
+                        n_known,
+                        dv_known,
+                        n_known,
+                        dv_unknown,
+                        n_unknown,
                     )
                 }
             }

@@ -840,6 +840,35 @@ macro_rules! export_fmi3 {
                 // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
                 unsafe { fmi3::get_number_of::<$model>(c, "fmi3GetNumberOfContinuousStates", true, n) }
             }
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetDirectionalDerivative(
+                c: fmi3Instance,
+                unknowns: *const fmi3ValueReference,
+                n_unknowns: usize,
+                knowns: *const fmi3ValueReference,
+                n_knowns: usize,
+                seed: *const fmi3Float64,
+                n_seed: usize,
+                sensitivity: *mut fmi3Float64,
+                n_sensitivity: usize,
+            ) -> fmi3Status {
+                // SAFETY: the master's FMI 3.0 contract is forwarded unchanged.
+                unsafe {
+                    abi::directional_derivative::<$model>(
+                        API,
+                        c,
+                        "fmi3GetDirectionalDerivative",
+                        unknowns,
+                        n_unknowns,
+                        knowns,
+                        n_knowns,
+                        seed,
+                        n_seed,
+                        sensitivity,
+                        n_sensitivity,
+                    )
+                }
+            }
             $crate::__fmi3_unsupported!($model;
                 fmi3EnterStepMode(
                 ) => "the FMU has no Event Mode (hasEventMode = false): it is in Step Mode after fmi3ExitInitializationMode";
@@ -865,16 +894,6 @@ macro_rules! export_fmi3 {
                     _kinds: *mut fmi3DependencyKind,
                     _n: usize,
                 ) => "providesPerElementDependencies is false; the dependencies are in modelDescription.xml";
-                fmi3GetDirectionalDerivative(
-                    _unknowns: *const fmi3ValueReference,
-                    _n_unknowns: usize,
-                    _knowns: *const fmi3ValueReference,
-                    _n_knowns: usize,
-                    _seed: *const fmi3Float64,
-                    _n_seed: usize,
-                    _sensitivity: *mut fmi3Float64,
-                    _n_sensitivity: usize,
-                ) => "providesDirectionalDerivatives is false";
                 fmi3GetAdjointDerivative(
                     _unknowns: *const fmi3ValueReference,
                     _n_unknowns: usize,

@@ -656,3 +656,78 @@ pub unsafe fn completed_integrator_step<M: FmuModel, B: Copy>(
         })
     }
 }
+
+/// # Safety
+/// The contract of `fmi2GetDirectionalDerivative` / `fmi3GetDirectionalDerivative`; FMI 2.0
+/// passes one length per pair of arrays, FMI 3.0 two, which must agree.
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn directional_derivative<M: FmuModel>(
+    api: Api,
+    c: *mut c_void,
+    function: &'static str,
+    unknowns: *const u32,
+    n_unknowns: usize,
+    knowns: *const u32,
+    n_knowns: usize,
+    seed: *const f64,
+    n_seed: usize,
+    sensitivity: *mut f64,
+    n_sensitivity: usize,
+) -> c_uint {
+    // SAFETY: forwarded contract.
+    unsafe {
+        guarded::<M>(api, c, function, |i| {
+            for (n, argument, expected, what) in [
+                (n_seed, "nSeed", n_knowns, "nKnowns"),
+                (n_sensitivity, "nSensitivity", n_unknowns, "nUnknowns"),
+            ] {
+                if n != expected {
+                    return Err(FmiError::InvalidArgument {
+                        function,
+                        message: format!("{argument} = {n}, but {what} = {expected} (scalar variables only)"),
+                    });
+                }
+            }
+            // Copied before the output array is borrowed: a master may pass one buffer as
+            // seed and sensitivity.
+            let unknowns = Copied::of(input_slice(unknowns, n_unknowns, function, "unknowns")?);
+            let knowns = Copied::of(input_slice(knowns, n_knowns, function, "knowns")?);
+            let seed = Copied::of(input_slice(seed, n_seed, function, "seed")?);
+            let sensitivity = output_slice(sensitivity, n_sensitivity, function, "sensitivity")?;
+            i.directional_derivative(function, &unknowns, &knowns, &seed, sensitivity)
+        })
+    }
+}
+
+/// A copy of a C input array, on the stack up to [`Copied::STACK`] elements so that the
+/// usual calls allocate nothing, and independent of the master's memory, so that an
+/// output array may overlap the array it came from.
+enum Copied<T: Copy + Default> {
+    Stack([T; Copied::<f64>::STACK], usize),
+    Heap(Vec<T>),
+}
+
+impl<T: Copy + Default> Copied<T> {
+    const STACK: usize = 64;
+
+    fn of(values: &[T]) -> Self {
+        if values.len() <= Self::STACK {
+            let mut stack = [T::default(); Copied::<f64>::STACK];
+            stack[..values.len()].copy_from_slice(values);
+            Copied::Stack(stack, values.len())
+        } else {
+            Copied::Heap(values.to_vec())
+        }
+    }
+}
+
+impl<T: Copy + Default> std::ops::Deref for Copied<T> {
+    type Target = [T];
+
+    fn deref(&self) -> &[T] {
+        match self {
+            Copied::Stack(values, n) => &values[..*n],
+            Copied::Heap(values) => values,
+        }
+    }
+}

@@ -122,6 +122,11 @@ pub trait CallTable: Copy + std::fmt::Debug {
     fn returns_nothing(self) -> bool;
     fn allowed_in(self, state: State) -> Allowed;
     fn outcome_when_allowed(self) -> Outcome;
+    /// [`CallTable::outcome_when_allowed`] for an FMU whose description is `md`: a function
+    /// of a capability the FMU declares succeeds.
+    fn outcome_for(self, _md: &crate::md::ModelDescription) -> Outcome {
+        self.outcome_when_allowed()
+    }
     /// The state after a successful well-formed call in `before`.
     fn state_after_success(self, before: State) -> State;
     /// A well-formed call on `inst`; `None` for the functions without an instance
@@ -195,7 +200,7 @@ pub fn check_allowed_states<T: CallTable>(f: T) {
                 "{context}: refused as an illegal call sequence: {:#?}",
                 inst.log().records()
             );
-            let after = match f.outcome_when_allowed() {
+            let after = match f.outcome_for(fmu.model_description()) {
                 Outcome::Ok => {
                     assert_eq!(status, Status::OK, "{context}; log: {:#?}", inst.log().records());
                     f.state_after_success(state)

@@ -389,6 +389,13 @@ impl CallTable for Function {
         Function::outcome_when_allowed(self)
     }
 
+    fn outcome_for(self, md: &crate::md::ModelDescription) -> Outcome {
+        match self {
+            F::GetDirectionalDerivative if md.directional_derivatives => Outcome::Ok,
+            _ => Function::outcome_when_allowed(self),
+        }
+    }
+
     fn state_after_success(self, before: State) -> State {
         Function::state_after_success(self, before)
     }

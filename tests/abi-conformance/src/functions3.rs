@@ -255,8 +255,24 @@ impl Function3 {
         })
     }
 
+    /// [`Function3::missing_capability`] for an FMU whose description is `md`: none for the
+    /// directional derivatives of an FMU that provides them.
+    pub fn missing_capability_of(self, md: &crate::md::ModelDescription) -> Option<&'static str> {
+        match self {
+            F::GetDirectionalDerivative if md.directional_derivatives => None,
+            _ => self.missing_capability(),
+        }
+    }
+
     /// The FMI 3.0 Co-Simulation state table for the states these FMUs reach.
     pub fn allowed_in(self, state: State) -> Allowed {
+        if self == F::GetDirectionalDerivative {
+            // Its states come first, then the capability: the plant provides it, the
+            // controller says it does not.
+            //                      Inst Init Step Term Error
+            let row: [Allowed; 5] = [N, Y, Y, Y, E];
+            return row[State::REACHABLE.iter().position(|&s| s == state).unwrap_or(0)];
+        }
         if self.missing_capability().is_some() {
             return Y; // answered with the missing capability wherever it is called
         }
@@ -577,6 +593,13 @@ impl CallTable for Function3 {
     }
 
     fn outcome_when_allowed(self) -> Outcome {
+        Function3::outcome_when_allowed(self)
+    }
+
+    fn outcome_for(self, md: &crate::md::ModelDescription) -> Outcome {
+        if self.missing_capability_of(md).is_none() {
+            return Outcome::Ok;
+        }
         Function3::outcome_when_allowed(self)
     }
 

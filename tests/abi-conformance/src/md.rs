@@ -59,6 +59,8 @@ pub struct ModelDescription {
     pub model_identifier: String,
     /// Whether the description offers Model Exchange beside Co-Simulation.
     pub model_exchange: bool,
+    /// Whether the Co-Simulation interface declares providesDirectionalDerivative(s).
+    pub directional_derivatives: bool,
     pub variables: Vec<Variable>,
     by_name: HashMap<String, usize>,
 }
@@ -109,6 +111,7 @@ impl ModelDescription {
         let mut guid = None;
         let mut model_identifier = None;
         let mut model_exchange = false;
+        let mut directional_derivatives = false;
         let mut variables = Vec::new();
         let mut open: Option<HashMap<String, String>> = None;
         loop {
@@ -140,7 +143,14 @@ impl ModelDescription {
                     };
                     guid = a.remove(token);
                 }
-                b"CoSimulation" => model_identifier = attributes(&e)?.remove("modelIdentifier"),
+                b"CoSimulation" => {
+                    let mut a = attributes(&e)?;
+                    model_identifier = a.remove("modelIdentifier");
+                    let flag = a
+                        .remove("providesDirectionalDerivative")
+                        .or_else(|| a.remove("providesDirectionalDerivatives"));
+                    directional_derivatives = flag.as_deref() == Some("true");
+                }
                 b"ModelExchange" => model_exchange = true,
                 b"ScalarVariable" if !fmi3 => open = Some(attributes(&e)?),
                 tag @ (b"Real" | b"Integer" | b"Boolean" | b"String" | b"Enumeration") if !fmi3 => {
@@ -185,6 +195,7 @@ impl ModelDescription {
             guid: guid.ok_or("no guid / instantiationToken attribute")?,
             model_identifier: model_identifier.ok_or("no CoSimulation element")?,
             model_exchange,
+            directional_derivatives,
             variables,
             by_name,
         })

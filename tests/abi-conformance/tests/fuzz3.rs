@@ -480,7 +480,7 @@ fn run(r: &mut Runner<Fmu3>, call: &Call) -> Result<(), TestCaseError> {
         Call::Unsupported(i) => {
             let missing: Vec<Function3> = Function3::ALL
                 .into_iter()
-                .filter(|f| f.missing_capability().is_some())
+                .filter(|f| f.missing_capability_of(&r.fmu.md).is_some())
                 .collect();
             let f = missing[i % missing.len()];
             // SAFETY: `c` is NULL or the live instance of this FMU.

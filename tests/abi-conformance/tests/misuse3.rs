@@ -146,6 +146,7 @@ per_function!(wrong_state, check_wrong_states, [
     fmi3SetBoolean => SetBoolean,
     fmi3SetString => SetString,
     fmi3SetBinary => SetBinary,
+    fmi3GetDirectionalDerivative => GetDirectionalDerivative,
     fmi3DoStep => DoStep,
 ]);
 
