@@ -9,6 +9,9 @@
 # 2. cosim-run bench: ns per DoStep of each FMU alone (replaying the same run's inputs) and per
 #    coupled step through the C ABI, and the 20 s paper run through the native runner (wall
 #    time, real-time factor).
+# 3. bench/me_cost.sh: the plant as Model Exchange, ns per fmi2GetDerivatives beside the
+#    right-hand side of ../shared/limit/plant_limit.c, and a full Jacobian (14 states + 4
+#    forces) from fmi2GetDirectionalDerivative against central differences.
 #
 #   ./bench.sh [--steps N] [--step H] [--repeat R] [--stop-time T]
 #
@@ -41,3 +44,8 @@ for _ in 1 2 3; do
     if [[ -z $best || $ms -lt $best ]]; then best=$ms; fi
 done
 echo "  cosim-run process, 20 s paper run, CSV ($(du -h "$tmp/paper.csv" | cut -f1)) + JSON written: ${best} ms wall (best of 3)"
+
+# Model Exchange (issue 17): one fmi2GetDerivatives against the C right-hand side, and one
+# full Jacobian from the directional derivatives against central differences.
+echo "Model Exchange, through the C ABI of $plant:"
+bench/me_cost.sh --plant "$plant"

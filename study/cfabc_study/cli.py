@@ -1,5 +1,6 @@
 """Command line: ``python -m cfabc_study paper`` (the study), ``run`` (one run), ``strategies``,
-``sweep``, ``suite`` (the scenario suite for any controller FMU) and ``sensitivity``."""
+``sweep``, ``suite`` (the scenario suite for any controller FMU), ``sensitivity`` and
+``linearize`` (the linear analysis of the plant)."""
 
 from __future__ import annotations
 
@@ -127,6 +128,12 @@ def build_parser() -> OneLineParser:
     se = sub.add_parser("sensitivity", help="Morris and Sobol' sensitivity of CFABC's advantage to the reconstructed "
                         "parameters, on dask.distributed; docs/sensitivity.md")
     sensitivity.add_arguments(se)
+
+    from . import linear
+
+    li = sub.add_parser("linearize", help="the plant linearized at its static equilibrium from its exact directional "
+                        "derivatives: A, B, C, D, modes, transmissibility, closed-loop sine sweeps; docs/linear.md")
+    linear.add_arguments(li)
     return p
 
 
@@ -245,6 +252,10 @@ def main(argv: list[str] | None = None) -> int:
 
             args.command_line = f"python -m cfabc_study {' '.join(shlex.quote(a) for a in (argv or sys.argv[1:]))}"
             return sensitivity.execute(args)
+        if args.command == "linearize":
+            from . import linear
+
+            return linear.execute(args)
         return {"paper": cmd_paper, "run": cmd_run, "strategies": cmd_strategies}[args.command](args)
     except StudyError as exc:
         print(f"{PROG}: error: {' '.join(str(exc).split())}", file=sys.stderr)
