@@ -207,22 +207,14 @@ fn rounded(v: &[f64]) -> Vec<f64> {
     v.iter().map(|m| (m * 100.0).round() / 100.0).collect()
 }
 
-/// The claim as stated: from t = 2 s on, every 0.5 s window mean of the
-/// heave W.H lies in [-5, -3.6] m/s2. It does not hold on the paper
-/// scenario with the parameters.md gains: the true lumped disturbance
-/// itself (x'' - beta U, which W.H estimates) leaves that band while the
+/// The paper's claim that the heave W.H settles on the overload, read as: from
+/// t = 2 s on, every 0.5 s window mean in [-5, -3.6] m/s2. On the paper's road
+/// with the parameters.md gains it does not hold (docs/suite.md, "The heave
+/// network and the paper's band"): the true lumped disturbance itself
+/// (x'' - beta U, which W.H estimates) leaves that band, most while the
 /// reference lags a 10 cm road climb at 15-20 s, and the network follows it.
-/// Kept, unbent, for the record; the two tests below check what does hold.
-#[test]
-#[ignore = "claim not met by the default gains on the class-E road; see the report"]
-fn heave_network_settles_on_the_overload() {
-    let run = scenario(Mode::Cfabc);
-    let means = window_means(run, 2.0, |s| s.ctl.channels[0].network);
-    for (k, m) in means.iter().enumerate() {
-        assert!((-5.0..=-3.6).contains(m), "window from {} s: {m}", 2.0 + 0.5 * k as f64);
-    }
-}
-
+/// What holds is tested here on that road (W.H tracks the truth) and below on a
+/// level road, where only the overload is left (W.H in the band from 3 s).
 #[test]
 fn heave_network_tracks_the_lumped_disturbance() {
     let run = scenario(Mode::Cfabc);
@@ -232,12 +224,14 @@ fn heave_network_tracks_the_lumped_disturbance() {
     let gap_rms = rms(gaps.iter().copied());
     let gap_max = gaps.iter().fold(0.0f64, |m, g| m.max(g.abs()));
     let truth_std = std_dev(&truth);
-    let in_band = net.iter().filter(|m| (-5.0..=-3.6).contains(*m)).count();
+    let in_band = |w: &[f64]| w.iter().filter(|m| (-5.0..=-3.6).contains(*m)).count();
     println!("heave W.H 0.5 s window means from 2 s: {:?}", rounded(&net));
     println!("true x''-F-beta*U, same windows:       {:?}", rounded(&truth));
     println!(
-        "W.H windows in [-5, -3.6]: {in_band} of {}; window gap W.H - truth RMS {gap_rms:.3}, max {gap_max:.3}, truth window std {truth_std:.3} m/s2; W.H 2-20 s mean {:.3}",
+        "windows in [-5, -3.6]: W.H {} of {}, truth {}; window gap W.H - truth RMS {gap_rms:.3}, max {gap_max:.3}, truth window std {truth_std:.3} m/s2; W.H 2-20 s mean {:.3}",
+        in_band(&net),
         net.len(),
+        in_band(&truth),
         mean(window(run, 2.0, 20.0).map(|s| s.ctl.channels[0].network)),
     );
     // Tracking: the network explains at least three quarters of the
