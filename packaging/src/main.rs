@@ -402,6 +402,13 @@ fn package_all(options: &Options) -> Result<Vec<PathBuf>, PackagingError> {
         build
             .current_dir(&root)
             .args([subcommand, "--profile", PROFILE, "--lib"]);
+        // rustc asks for a macOS SDK at every macOS link; zig's is the one the link uses. An
+        // SDKROOT of the user's (a real SDK) stays.
+        if zig && std::env::var_os("SDKROOT").is_none_or(|v| v.is_empty()) {
+            if let Some(sdk) = platform::find_zig().and_then(|z| platform::zig_macos_sdk(&z)) {
+                build.env("SDKROOT", sdk);
+            }
+        }
         for p in &targets {
             build.args(["--target", p.triple]);
         }

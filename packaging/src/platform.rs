@@ -237,6 +237,55 @@ pub fn find_zig() -> Option<PathBuf> {
     })
 }
 
+/// zig as `find_zig` found it, ready for zig's own arguments: the program, or the Python
+/// whose `ziglang` package it is (`python3 -m ziglang`).
+fn zig_command(zig: &Path) -> Command {
+    let mut command = Command::new(zig);
+    if zig
+        .file_stem()
+        .is_some_and(|s| s.to_string_lossy().starts_with("python"))
+    {
+        command.args(["-m", "ziglang"]);
+    }
+    command
+}
+
+/// The macOS SDK zig brings along, `<zig lib dir>/libc/darwin`: the libSystem stubs it links
+/// every macOS library against, and an SDKSettings.json. rustc wants an SDK for each macOS
+/// link (`$SDKROOT`, else it runs `xcrun --show-sdk-path`, which a Linux host does not have,
+/// and warns); this is the one the link uses. `None` if zig does not say where its lib dir
+/// is or it has no such folder.
+pub fn zig_macos_sdk(zig: &Path) -> Option<PathBuf> {
+    let cwd = std::env::current_dir().ok()?;
+    let output = zig_command(zig).arg("env").current_dir(&cwd).output().ok()?;
+    if !output.status.success() {
+        return None;
+    }
+    let lib_dir = quoted_value(&String::from_utf8(output.stdout).ok()?, "lib_dir")?;
+    // zig prints it relative to the folder it runs in (0.15 on) or absolute (before)
+    let sdk = cwd.join(lib_dir).join("libc").join("darwin");
+    sdk.join("libSystem.tbd").is_file().then_some(sdk)
+}
+
+/// The string after `key` in `zig env`'s output: JSON (`"lib_dir": "..."`, zig before 0.15)
+/// or ZON (`.lib_dir = "..."`), both with backslashes escaped.
+fn quoted_value(text: &str, key: &str) -> Option<String> {
+    let rest = &text[text.find(key)? + key.len()..];
+    // past JSON's closing quote of the key and the `:` or `=`, to the value's opening quote
+    let rest = rest.strip_prefix('"').unwrap_or(rest);
+    let rest = rest.trim_start_matches(|c: char| c == ':' || c == '=' || c.is_whitespace());
+    let rest = rest.strip_prefix('"')?;
+    let mut value = String::new();
+    let mut chars = rest.chars();
+    loop {
+        match chars.next()? {
+            '"' => return Some(value),
+            '\\' => value.push(chars.next()?),
+            c => value.push(c),
+        }
+    }
+}
+
 /// Why `platform` cannot be cross-built, as one line naming it and the command that fixes
 /// it; `None` if its toolchain is complete. `linker_override` is the value of the
 /// platform's `CARGO_TARGET_<TRIPLE>_LINKER`, which wins over `.cargo/config.toml` as in
@@ -291,6 +340,17 @@ mod tests {
 
     fn windows() -> &'static Platform {
         by_triple("x86_64-pc-windows-gnu").expect("in the table")
+    }
+
+    #[test]
+    fn zig_env_names_its_lib_dir_in_zon_and_in_json() {
+        let zon =
+            ".{\n    .zig_exe = \"/z/zig\",\n    .lib_dir = \"target/z/lib\",\n    .std_dir = \"target/z/lib/std\",\n";
+        assert_eq!(quoted_value(zon, "lib_dir").as_deref(), Some("target/z/lib"));
+        let json = r#"{"zig_exe": "C:\\z\\zig.exe", "lib_dir": "C:\\z\\lib", "std_dir": "C:\\z\\lib\\std"}"#;
+        assert_eq!(quoted_value(json, "lib_dir").as_deref(), Some(r"C:\z\lib"));
+        assert_eq!(quoted_value("{\"zig_exe\": \"/z/zig\"}", "lib_dir"), None);
+        assert_eq!(quoted_value(".lib_dir = \"unterminated", "lib_dir"), None);
     }
 
     #[test]
