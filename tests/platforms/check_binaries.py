@@ -18,8 +18,9 @@ FMU carries yet, such as the AArch64 one before FMI 3.0 packaging):
   vcruntime*/msvcp*. On Linux the glibc family (libc, libm, libpthread, libdl, librt,
   the dynamic loader) and libgcc_s; on macOS /usr/lib and /System/Library only;
 - it exports every FMI function: the 34 of FMI 2.0 Co-Simulation in an FMI 2.0 FMU, the
-  common and Co-Simulation functions of FMI 3.0 in an FMI 3.0 FMU, and every binary of
-  one FMU exports the same `fmi*` names.
+  common and Co-Simulation functions of FMI 3.0 in an FMI 3.0 FMU, and those of Model
+  Exchange too where the description offers it; and every binary of one FMU exports the
+  same `fmi*` names.
 
 Prints one line per binary (with the newest glibc symbol version an ELF file needs, the
 signature of a Mach-O file) and
@@ -66,6 +67,30 @@ fmi3SetIntervalFraction fmi3SetShiftDecimal fmi3SetShiftFraction
 fmi3EvaluateDiscreteStates fmi3UpdateDiscreteStates fmi3EnterStepMode
 fmi3GetOutputDerivatives fmi3DoStep
 """.split()
+
+# Model Exchange, required where the description offers it.
+FMI2_ME_FUNCTIONS = """
+fmi2EnterEventMode fmi2NewDiscreteStates fmi2EnterContinuousTimeMode fmi2CompletedIntegratorStep
+fmi2SetTime fmi2SetContinuousStates fmi2GetDerivatives fmi2GetEventIndicators
+fmi2GetContinuousStates fmi2GetNominalsOfContinuousStates
+""".split()
+FMI3_ME_FUNCTIONS = """
+fmi3InstantiateModelExchange fmi3EnterContinuousTimeMode fmi3CompletedIntegratorStep fmi3SetTime
+fmi3SetContinuousStates fmi3GetContinuousStateDerivatives fmi3GetEventIndicators
+fmi3GetContinuousStates fmi3GetNominalsOfContinuousStates fmi3GetNumberOfEventIndicators
+fmi3GetNumberOfContinuousStates
+""".split()
+
+
+def offers_model_exchange(fmu) -> bool:
+    """Whether the FMU's modelDescription.xml has a ModelExchange element."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        return ET.fromstring(fmu.read("modelDescription.xml")).find("ModelExchange") is not None
+    except (KeyError, ET.ParseError):
+        return False
+
 
 WINDOWS_SYSTEM = {
     "kernel32.dll",
@@ -239,6 +264,8 @@ def check_fmu(path, platforms, problems, fmu=None):
     except (OSError, zipfile.BadZipFile, KeyError) as e:
         raise Usage(f"cannot read {path}: {e}") from None
     required = FMI2_FUNCTIONS if version.startswith("2.") else FMI3_FUNCTIONS
+    if offers_model_exchange(fmu):
+        required = required + (FMI2_ME_FUNCTIONS if version.startswith("2.") else FMI3_ME_FUNCTIONS)
     binaries = {}
     for name in fmu.namelist():
         parts = name.split("/")

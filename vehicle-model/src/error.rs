@@ -17,6 +17,10 @@ pub enum PlantError {
     Diverged { state: String, value: f64, time: f64 },
     #[error("invalid communication step h = {h} s at t = {time} s: {reason}")]
     InvalidStep { h: f64, time: f64, reason: String },
+    /// Model Exchange: a time so far beyond the road computed so far that one evaluation
+    /// would draw more than [`crate::MAX_SUBSTEPS`] road samples (a hang to the master).
+    #[error("t = {time} s is {samples:.3e} road samples beyond the road computed so far (at most 1e7 per evaluation): advance the time in smaller steps")]
+    TooFarAhead { time: f64, samples: f64 },
     /// A restored (deserialized) plant whose stored values contradict each other.
     #[error("corrupt plant state: {field} = {value} {reason}")]
     CorruptState {

@@ -823,6 +823,12 @@ impl Plant {
         let Some(road) = road.as_mut() else {
             return Ok([RoadPoint::default(); 4]);
         };
+        for at in [t, event] {
+            let samples = road.samples_ahead(at);
+            if samples > MAX_SUBSTEPS {
+                return Err(PlantError::TooFarAhead { time: at, samples });
+            }
+        }
         let entered = match piece {
             Some((at, p)) if *at == event => *p,
             _ => {

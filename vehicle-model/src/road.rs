@@ -498,6 +498,16 @@ impl RoadFunction {
         self.generator.sample_step()
     }
 
+    /// How many grid values reaching `t` would compute from the furthest point the road
+    /// has been computed to (0 for a time behind it, which the marks reach in at most 256).
+    pub fn samples_ahead(&self, t: f64) -> f64 {
+        if self.generator.c.flat || self.generator.c.profile.is_some() {
+            return 0.0;
+        }
+        let x = self.generator.grid_coord(t);
+        (x - self.generator.front.index as f64).max(0.0)
+    }
+
     /// The piece of road that contains `t` (a grid point belongs to the interval it
     /// starts, as in [`RoadGenerator::sample`]).
     pub fn piece(&mut self, t: f64) -> RoadPiece {

@@ -127,3 +127,20 @@ fn bad_states_and_inputs_are_named() {
         .expect_err("infinite road");
     assert!(e.to_string().contains("roadInput[3].vz"), "{e}");
 }
+
+#[test]
+fn a_time_far_beyond_the_road_computed_so_far_is_refused_not_a_hang() {
+    let pl = plant(PlantParams::default());
+    let mut cache = ContinuousCache::default();
+    let mut o = PlantOutputs::default();
+    let x = [0.0; 14];
+    let e = pl
+        .evaluate(&mut cache, 1e9, 0.0, &x, &[0.0; 4], &NO_ROAD, &mut o)
+        .expect_err("1e12 road samples");
+    assert!(e.to_string().contains("road samples beyond"), "{e}");
+    // Reached in steps, the same time is fine (here a modest one).
+    for t in [2.0, 4.0, 6.0] {
+        pl.evaluate(&mut cache, t, t, &x, &[0.0; 4], &NO_ROAD, &mut o)
+            .expect("within reach");
+    }
+}

@@ -88,6 +88,16 @@ enum Call {
     GetIntegerStatus(u32, Ptr),
     GetBooleanStatus(u32, Ptr),
     GetStringStatus(u32, Ptr),
+    /// One of the ten Model Exchange functions (`which` mod 10) with an array length,
+    /// every element `value` (NaN and the infinities included), and a valid or NULL array;
+    /// the instance is Co-Simulation or, after an fmuType 0 instantiation of the plant,
+    /// Model Exchange.
+    ModelExchange {
+        which: u8,
+        n: usize,
+        value: f64,
+        ptr: Ptr,
+    },
 }
 
 // ---------------------------------------------------------------------------------------
@@ -171,6 +181,8 @@ fn call() -> impl Strategy<Value = Call> {
         1 => (status_kind(), ptr_arg()).prop_map(|(k, p)| Call::GetIntegerStatus(k, p)),
         1 => (status_kind(), ptr_arg()).prop_map(|(k, p)| Call::GetBooleanStatus(k, p)),
         1 => (status_kind(), ptr_arg()).prop_map(|(k, p)| Call::GetStringStatus(k, p)),
+        6 => (0..10u8, select(vec![0usize, 1, 13, 14, 14, 14, 15, 1 << 40]), real_value(), ptr_arg())
+            .prop_map(|(which, n, value, ptr)| Call::ModelExchange { which, n, value, ptr }),
     ]
 }
 
@@ -400,6 +412,58 @@ fn run(r: &mut Runner<Fmu>, call: &Call) -> Result<(), TestCaseError> {
             // SAFETY: NULL or a writable slot.
             Status(unsafe { api.fmi2GetStringStatus(c, *kind, vp) })
         }
+        Call::ModelExchange {
+            which,
+            n,
+            value,
+            ptr: p,
+        } => {
+            // A valid array holds 16 elements; a longer length comes with NULL only.
+            let valid = *p == Ptr::Valid && *n <= 16;
+            let mut buffer = [*value; 16];
+            let bp = if valid { buffer.as_mut_ptr() } else { ptr::null_mut() };
+            let mut info = h::fmi2EventInfo {
+                newDiscreteStatesNeeded: 0,
+                terminateSimulation: 0,
+                nominalsOfContinuousStatesChanged: 0,
+                valuesOfContinuousStatesChanged: 0,
+                nextEventTimeDefined: 0,
+                nextEventTime: 0.0,
+            };
+            let info_p: *mut h::fmi2EventInfo = if valid { &mut info } else { ptr::null_mut() };
+            let (mut enter, mut stop) = (0, 0);
+            let enter_p: *mut h::fmi2Boolean = if valid { &mut enter } else { ptr::null_mut() };
+            // SAFETY: `c` is NULL or live; each array is NULL or holds 16 >= n elements.
+            let s = Status(unsafe {
+                match which % 10 {
+                    0 => api.fmi2EnterEventMode(c),
+                    1 => api.fmi2NewDiscreteStates(c, info_p),
+                    2 => api.fmi2EnterContinuousTimeMode(c),
+                    3 => api.fmi2CompletedIntegratorStep(c, 1, enter_p, &mut stop),
+                    4 => api.fmi2SetTime(c, *value),
+                    5 => api.fmi2SetContinuousStates(c, bp, *n),
+                    6 => api.fmi2GetDerivatives(c, bp, *n),
+                    7 => api.fmi2GetEventIndicators(c, bp, *n),
+                    8 => api.fmi2GetContinuousStates(c, bp, *n),
+                    _ => api.fmi2GetNominalsOfContinuousStates(c, bp, *n),
+                }
+            });
+            if s == Status::OK && valid && matches!(which % 10, 6 | 8 | 9) {
+                prop_assert!(
+                    buffer[..*n].iter().all(|x| x.is_finite()),
+                    "{what}: non-finite values handed out: {:?}",
+                    &buffer[..*n]
+                );
+            }
+            if s == Status::OK && valid && which % 10 == 1 && info.nextEventTimeDefined != 0 {
+                prop_assert!(
+                    info.nextEventTime.is_finite(),
+                    "{what}: nextEventTime {}",
+                    info.nextEventTime
+                );
+            }
+            s
+        }
     };
     let special = match call {
         Call::State(state_call) => Some(state_call.coverage_name()),
@@ -443,6 +507,14 @@ fn instantiate(r: &mut Runner<Fmu>, args: &InstantiateArgs) -> Result<(), TestCa
         || (args.fmu_type == h::fmi2Type_fmi2ModelExchange && r.fmu.md.model_exchange);
     let must_fail = !matches!(args.guid, GuidArg::Valid) || !offered;
     match r.fmu.instantiate_with(&options) {
+        Ok(inst) if args.fmu_type == h::fmi2Type_fmi2ModelExchange => {
+            // Offered: the instance is freed at once and the sequence goes on with its
+            // Co-Simulation instance (whose Reset and steps the runner checks at the end);
+            // Model Exchange sequences are fuzzed in model_exchange.rs.
+            prop_assert!(!must_fail, "{}: instantiated with {args:?}", r.fmu.model_identifier);
+            drop(inst);
+            Ok(())
+        }
         Ok(inst) => {
             prop_assert!(!must_fail, "{}: instantiated with {args:?}", r.fmu.model_identifier);
             // Frees the previous instance.
