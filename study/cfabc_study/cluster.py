@@ -368,27 +368,52 @@ class ResultCache:
 # --------------------------------------------------------------------------- waiting for the tasks
 
 class Progress:
-    """A one-line text bar like dask's (``[####    ] | 50% Completed |  1.2s``)."""
+    """How many of ``total`` tasks are done, on ``stream`` (stdout). On a terminal a one-line
+    text bar like dask's (``[####    ] | 50% Completed |  1.2s``), redrawn in place; elsewhere
+    (a log file, a pipe: CI, batch jobs) a plain line at each further tenth done, or when
+    ``LOG_EVERY`` s have passed since the last one and more are done, so that a log holds a
+    dozen lines instead of a frame per redraw."""
 
-    def __init__(self, total: int, enabled: bool, width: int = 40):
+    #: the longest silence in a log while tasks finish (s)
+    LOG_EVERY = 30.0
+
+    def __init__(self, total: int, enabled: bool, width: int = 40, stream=None, clock=time.perf_counter):
         self.total, self.enabled, self.width = total, enabled, width
-        self.t0 = time.perf_counter()
+        self.stream = sys.stdout if stream is None else stream
+        self.clock = clock
+        self.t0 = clock()
+        try:
+            self.terminal = enabled and self.stream.isatty()
+        except (AttributeError, ValueError):  # no isatty, or a closed stream
+            self.terminal = False
         self.shown = ""
+        self.logged = (0, self.t0)  # done and time of the last log line
+
+    def _tenths(self, done: int) -> int:
+        return 10 * done // self.total if self.total else 10
 
     def update(self, done: int) -> None:
         if not self.enabled:
             return
+        now = self.clock()
         frac = done / self.total if self.total else 1.0
+        if not self.terminal:
+            last, when = self.logged
+            if done != last and (self._tenths(done) > self._tenths(last) or now - when >= self.LOG_EVERY):
+                print(f"{done} of {self.total} done ({frac * 100:.0f} %, {now - self.t0:.1f} s)", file=self.stream,
+                      flush=True)
+                self.logged = (done, now)
+            return
         bar = "#" * int(self.width * frac)
-        line = f"[{bar:<{self.width}}] | {frac * 100:3.0f}% Completed | {time.perf_counter() - self.t0:5.1f}s"
+        line = f"[{bar:<{self.width}}] | {frac * 100:3.0f}% Completed | {now - self.t0:5.1f}s"
         if line[: self.width + 10] != self.shown[: self.width + 10] or done == self.total:
-            sys.stdout.write("\r" + line)
-            sys.stdout.flush()
+            self.stream.write("\r" + line)
+            self.stream.flush()
             self.shown = line
 
     def close(self) -> None:
-        if self.enabled:
-            print(flush=True)
+        if self.terminal:  # the bar ends without a newline
+            print(file=self.stream, flush=True)
 
 
 def _lost_scheduler(client: Any) -> ClusterError:

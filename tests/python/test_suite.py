@@ -352,7 +352,8 @@ def whole_suite(tmp_path_factory, external_fmus):
 def test_every_scenario_runs_with_every_controller(whole_suite):
     out, _, proc, results = whole_suite
     scenarios = load_folder(SCENARIOS)
-    assert "Completed" in proc.stdout  # the progress bar
+    # its output is a pipe: the progress comes as a few lines, not as frames of a bar
+    assert re.search(r"^(\d+) of \1 done \(100 %", proc.stdout, re.M) and "\r" not in proc.stdout
     expected = {"passive", "cbc", "cfabc", "cfabc-leso", "skyhook", "modalpid", "failing"}
     assert set(results["controller"]) == expected
     for c in expected:
