@@ -22,6 +22,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
@@ -76,6 +77,37 @@ def scores(per_scenario: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+#: why a ratio to passive is missing (``missing_ratios``); "" where there is one
+FAILED = "failed"
+NOT_DEFINED = "not defined"
+#: their marks in the heat map
+MARKS = {FAILED: "x", NOT_APPLICABLE: "n/a", NOT_DEFINED: "n.d."}
+#: and beside a value in a scenario's table (where the controller's own runs succeeded)
+TABLE_NOTES = {FAILED: "passive failed", NOT_DEFINED: "ratio not defined"}
+
+
+def missing_ratios(per_scenario: pd.DataFrame, not_applicable: Sequence[str]) -> pd.DataFrame:
+    """Per (scenario, controller), indexed so, and each metric that is normalised: why its ratio to
+    passive is missing. NOT_APPLICABLE for a scenario the plant cannot run; FAILED where a run of the
+    controller or of passive failed (no value to divide); NOT_DEFINED where both ran and the ratio
+    still has no value: passive's is zero, or below the metric's floor (``suite_metrics.normalised``),
+    as passive's roll on a bump that meets both tracks at once; "" where there is a ratio."""
+    ran = per_scenario.set_index(["scenario", "controller"])
+    complete = ran["ok"] == ran["runs"]
+    keys = [k for k in sm.METRICS if sm.METRICS[k].normalise is not None]
+    out = pd.DataFrame("", index=ran.index, columns=keys)
+    for (scenario, controller), row in ran.iterrows():
+        passive_ran = bool(complete.get((scenario, PASSIVE), False))
+        for k in keys:
+            if scenario in not_applicable:
+                out.loc[(scenario, controller), k] = NOT_APPLICABLE
+            elif not (complete[(scenario, controller)] and passive_ran):
+                out.loc[(scenario, controller), k] = FAILED
+            elif not math.isfinite(sm.normalised(k, row[k], ran.loc[(scenario, PASSIVE), k])):
+                out.loc[(scenario, controller), k] = NOT_DEFINED
+    return out
+
+
 def geometric_mean(values) -> float:
     a = np.asarray([v for v in values if math.isfinite(v) and v > 0], dtype=float)
     return float(np.exp(np.mean(np.log(a)))) if a.size else math.nan
@@ -112,6 +144,13 @@ def fmt_ratio(value: float) -> str:
     return f"{value:.2f}" if math.isfinite(value) else "-"
 
 
+def table_cell(key: str, value: float, ratio: float, why: str) -> str:
+    """A scenario table's cell: the value and, in brackets, its ratio to passive or why there is
+    none (``missing_ratios``; nothing for a metric that is never normalised)."""
+    note = fmt_ratio(ratio) if math.isfinite(ratio) else TABLE_NOTES.get(why, "")
+    return fmt(key, value) + (f" ({note})" if note else "")
+
+
 def collapse(names: Sequence[str]) -> str:
     """`a.x`, `a.y`, `a.z` -> `a.*` (3): a short list of input names for a table cell."""
     groups: dict[str, list[str]] = {}
@@ -135,8 +174,8 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def fig_heatmap(normalised: pd.DataFrame, scenarios: Sequence[Scenario], controllers: Sequence[str],
-                labels: dict[str, str], path: Path) -> Path:
+def fig_heatmap(normalised: pd.DataFrame, missing: pd.DataFrame, scenarios: Sequence[Scenario],
+                controllers: Sequence[str], labels: dict[str, str], path: Path) -> Path:
     active = [c for c in controllers if c != PASSIVE]
     names = [s.name for s in scenarios]
     fig, axes = plt.subplots(len(sm.HEADLINE), 1, figsize=(max(8.0, 0.34 * len(names) + 2.5),
@@ -144,28 +183,38 @@ def fig_heatmap(normalised: pd.DataFrame, scenarios: Sequence[Scenario], control
                              squeeze=False)
     cmap = plt.get_cmap("RdBu_r").copy()
     cmap.set_bad("0.85")
+    # a ratio that is not defined is no failure: a lighter cell than a failed or inapplicable run
+    marks = ListedColormap(["0.85", "0.85", "0.96"])
+    codes = {FAILED: 1, NOT_APPLICABLE: 2, NOT_DEFINED: 3}
     table = normalised.set_index(["controller", "scenario"])
     image = None
     for ax, key in zip(axes[:, 0], sm.HEADLINE):
         grid = np.full((len(active), len(names)), np.nan)
+        why = np.full(grid.shape, FAILED, dtype=object)  # a cell without a row: nothing ran
         for i, c in enumerate(active):
             for j, s in enumerate(names):
                 if (c, s) in table.index:
                     grid[i, j] = table.loc[(c, s), key]
+                if (s, c) in missing.index and key in missing.columns:
+                    why[i, j] = missing.loc[(s, c), key]
         # log2 of the ratio: 1 (as passive) is white, better is blue, worse is red
         with np.errstate(divide="ignore", invalid="ignore"):
             shade = np.log2(grid)
         image = ax.imshow(np.ma.masked_invalid(shade), cmap=cmap, vmin=-1.5, vmax=1.5, aspect="auto")
+        code = np.array([[codes.get(w, 0) if not math.isfinite(g) else 0 for g, w in zip(gr, wr)]
+                         for gr, wr in zip(grid, why)])
+        ax.imshow(np.ma.masked_equal(code, 0), cmap=marks, vmin=1, vmax=3, aspect="auto")
         for i in range(len(active)):
             for j in range(len(names)):
-                text = "x" if not math.isfinite(grid[i, j]) else f"{grid[i, j]:.2f}"
+                text = MARKS.get(why[i, j], "x") if not math.isfinite(grid[i, j]) else f"{grid[i, j]:.2f}"
                 ax.text(j, i, text, ha="center", va="center", fontsize=5.5,
                         color="white" if math.isfinite(shade[i, j]) and abs(shade[i, j]) > 1.0 else "black")
         ax.set_yticks(range(len(active)), [labels[c] for c in active], fontsize=8)
         ax.set_xticks(range(len(names)), names if ax is axes[-1, 0] else [""] * len(names), rotation=90,
                       fontsize=7)
         m = sm.METRICS[key]
-        ax.set_title(f"{m.label}, ratio to passive (x: run failed or not applicable)", fontsize=9, loc="left")
+        ax.set_title(f"{m.label}, ratio to passive (x: run failed, n/a: not applicable, n.d.: not defined, "
+                     "passive's is 0)", fontsize=9, loc="left")
     if image is not None:
         bar = fig.colorbar(image, ax=axes[:, 0].tolist(), shrink=0.6, pad=0.01)
         ticks = [-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5]
@@ -252,12 +301,13 @@ def fig_trace(sc: Scenario, runs: pd.DataFrame, series_dir: Path, controllers: S
     return _save(fig, path)
 
 
-def write_figures(results: pd.DataFrame, normalised: pd.DataFrame, scenarios: Sequence[Scenario],
-                  controllers: Sequence[str], labels: dict[str, str], folder: Path, series_dir: Path) -> dict:
+def write_figures(results: pd.DataFrame, normalised: pd.DataFrame, missing: pd.DataFrame,
+                  scenarios: Sequence[Scenario], controllers: Sequence[str], labels: dict[str, str], folder: Path,
+                  series_dir: Path) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     for old in folder.glob("*.png"):  # a previous report's figures of scenarios no longer run
         old.unlink()
-    figs: dict[str, Path] = {"heatmap": fig_heatmap(normalised, scenarios, controllers, labels,
+    figs: dict[str, Path] = {"heatmap": fig_heatmap(normalised, missing, scenarios, controllers, labels,
                                                      folder / "heatmap.png")}
     for group in GROUPS:
         members = [s for s in scenarios if s.group == group]
@@ -290,6 +340,7 @@ def render(results: pd.DataFrame, per_scenario: pd.DataFrame, normalised: pd.Dat
     not_applicable = results[results["status"] == NOT_APPLICABLE]
     why_not = dict(zip(not_applicable["scenario"], not_applicable["message"]))
     failed = results[(results["status"] != "ok") & (results["status"] != NOT_APPLICABLE)]
+    missing = missing_ratios(per_scenario, list(why_not))
     seeds = sorted({int(s) for s in results["seed"] if s >= 0})
     out = ["# Scenario suite: any suspension controller against passive, CBC and CFABC", ""]
     out.append(f"Generated by `{meta['command']}` on {now}: {meta['runs']} runs ({len(scenarios)} scenarios x "
@@ -413,7 +464,8 @@ def render(results: pd.DataFrame, per_scenario: pd.DataFrame, normalised: pd.Dat
                 cells = []
                 for k in metric_keys:
                     ratio = norm_table.loc[(sc.name, c), k]
-                    cells.append(fmt(k, m[k]) + (f" ({fmt_ratio(ratio)})" if math.isfinite(ratio) else ""))
+                    why = missing.loc[(sc.name, c), k] if k in missing.columns else ""
+                    cells.append(table_cell(k, m[k], ratio, why))
                 rows.append([label[c]] + cells)
             out += [md_table(head, rows), ""]
             if f"trace-{sc.name}" in figures:
@@ -434,8 +486,10 @@ def render(results: pd.DataFrame, per_scenario: pd.DataFrame, normalised: pd.Dat
             f"- ride height: the mean suspension deflection over the last {sm.RIDE_WINDOW:g} s (0 is the nominal "
             "static height, negative is sag); mean pitch and roll over the same window.", "",
             "Ratios to passive: value / passive value; for ride height, pitch and roll |value| / |passive value| "
-            "where passive's is at least 1 mm or 0.1 mrad; none for the forces (passive has none). With several "
-            "seeds a scenario's value is the mean over them.", ""]
+            "where passive's is at least 1 mm or 0.1 mrad; none for the forces (passive has none). A ratio is "
+            "*not defined* where passive's value is zero or below that floor (passive's roll on a bump that meets "
+            "both tracks at once): such a cell says so, and the heat map marks it n.d., not as a failed run. "
+            "With several seeds a scenario's value is the mean over them.", ""]
     return "\n".join(out) + "\n"
 
 
@@ -457,7 +511,8 @@ def write_all(results: pd.DataFrame, scenarios: Sequence[Scenario], controllers:
     per_scenario.to_csv(out / "metrics.csv", index=False)
     normalised.to_csv(out / "scores.csv", index=False)
     series_dir = out / "series"
-    figs = write_figures(results, normalised, scenarios, keys, labels, out / FIGURES, series_dir)
+    missing = missing_ratios(per_scenario, results.loc[results["status"] == NOT_APPLICABLE, "scenario"].unique())
+    figs = write_figures(results, normalised, missing, scenarios, keys, labels, out / FIGURES, series_dir)
     readme = Path(__file__).resolve().parents[2] / "README.md"
     note = ("Per-run rows: `results.csv` / `results.parquet`; per scenario: `metrics.csv`, `scores.csv`; "
             "the time series of every run: `series/`; the FMUs that ran: `fmus/`.")

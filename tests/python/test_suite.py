@@ -458,10 +458,12 @@ def test_the_report_numbers_are_those_of_the_saved_series(whole_suite):
                 value, _, ratio = cell.partition(" (")
                 assert value == m.fmt.format(row[k] * m.scale), (scenario, c, k, cell)
                 expected = suite_metrics.normalised(k, recomputed[(scenario, c)][k], passive[k])
-                if ratio:
+                if ratio == "ratio not defined)":  # passive's value is zero or below the floor
+                    assert m.normalise is not None and not math.isfinite(expected), (scenario, c, k)
+                elif ratio:
                     assert float(ratio.rstrip(")")) == pytest.approx(expected, abs=0.0051), (scenario, c, k)
-                else:
-                    assert not math.isfinite(expected) or m.normalise is None, (scenario, c, k)
+                else:  # every normalised metric says its ratio or why there is none
+                    assert m.normalise is None, (scenario, c, k)
     # the score table: geometric means of the ratios over the scenarios
     score = report.split("## Score", 1)[1].split("By scenario group", 1)[0]
     for c in ("cfabc", "skyhook", "modalpid"):
