@@ -225,7 +225,8 @@ def ship(client: Any, paths: Iterable[str], version: str = "") -> tuple[Remote, 
         data[digest] = blob
     own = uses_own_runners(client)
     futures = client.scatter({FILE_KEY_PREFIX + d: blob for d, blob in data.items()}, broadcast=True) if data else {}
-    return Remote(tuple(refs), version if own else "", own), {key.removeprefix(FILE_KEY_PREFIX): f for key, f in futures.items()}
+    by_hash = {key.removeprefix(FILE_KEY_PREFIX): f for key, f in futures.items()}
+    return Remote(tuple(refs), version if own else "", own), by_hash
 
 
 def cache_folder() -> Path:
@@ -420,33 +421,71 @@ def _lost_scheduler(client: Any) -> ClusterError:
     return ClusterError(f"lost the connection to the scheduler {client.scheduler.address}")
 
 
-def collect(client: Any, futures: Sequence[Any], items: Sequence[Any], failed_row: Callable[[Any, str], dict],
-            on_row: Callable[[Any, dict], None] | None = None, show_progress: bool = True,
-            worker_timeout: float = DEFAULT_WORKER_TIMEOUT, poll: float = 0.5) -> list[dict[str, Any]]:
-    """The rows of ``futures`` (one per item, in item order), each handed to ``on_row`` as it
-    arrives and its future released (a worker that dies later cannot take it along). A task
-    that failed, or whose workers kept dying, becomes ``failed_row(item, reason)``. ClusterError
-    when the scheduler is gone or no worker has been there for ``worker_timeout`` s."""
+#: how often an item is submitted again after its input data were lost with every worker holding them
+MAX_RESUBMISSIONS = 3
+
+
+def _cancel_reason(fut: Any) -> str:
+    try:
+        fut.result(timeout=1)
+    except BaseException as exc:  # noqa: BLE001 - what dask says of a cancelled future
+        return str(exc)
+    return ""
+
+
+def collect(client: Any, submit: Callable[[list[Any]], list[Any]], items: Sequence[Any],
+            failed_row: Callable[[Any, str], dict], on_row: Callable[[Any, dict], None] | None = None,
+            show_progress: bool = True, worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
+            poll: float = 0.5) -> list[dict[str, Any]]:
+    """The rows of ``submit(items)`` (futures, one per item), in item order, each handed to
+    ``on_row`` as it arrives and its future released (a worker that dies later cannot take it
+    along). A task that failed, or whose workers kept dying, becomes ``failed_row(item, reason)``;
+    tasks whose input data went with the last worker holding them are submitted again (``submit``
+    ships the data anew) once a worker is there. ClusterError when the scheduler is gone or no
+    worker has been there for ``worker_timeout`` s."""
     from distributed import wait
 
-    slot = {f.key: i for i, f in enumerate(futures)}
-    rows: list[dict[str, Any] | None] = [None] * len(futures)
-    pending = set(futures)
-    bar = Progress(len(futures), show_progress)
+    rows: list[dict[str, Any] | None] = [None] * len(items)
+    slot: dict[Any, int] = {}
+    pending: set[Any] = set()
+    attempts = [0] * len(items)
+
+    def send(indices: list[int]) -> None:
+        for i, fut in zip(indices, submit([items[i] for i in indices]), strict=True):
+            slot[fut.key] = i
+            pending.add(fut)
+            attempts[i] += 1
+
+    send(list(range(len(items))))
+    lost: list[int] = []
+    bar = Progress(len(items), show_progress)
     checked, alone_since = time.monotonic(), None
     try:
-        while pending:
-            try:
-                done, _ = wait(list(pending), timeout=poll, return_when="FIRST_COMPLETED")
-            except TimeoutError:
-                done = set()
-            except Exception:  # noqa: BLE001 - FuturesCancelledError, or the client closing under us
-                done = {f for f in pending if f.status in ("finished", "error", "cancelled")}
+        while pending or lost:
+            done: set[Any] = set()
+            if pending:
+                try:
+                    done, _ = wait(list(pending), timeout=poll, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    pass
+                except Exception:  # noqa: BLE001 - FuturesCancelledError, or the client closing under us
+                    done = {f for f in pending if f.status in ("finished", "error", "cancelled")}
+            else:
+                time.sleep(poll)
             for fut in done:
-                if fut.status == "cancelled":  # nothing here cancels a task: the scheduler went away
-                    raise _lost_scheduler(client)
-                i = slot[fut.key]
-                if fut.status == "finished":
+                i = slot.pop(fut.key)
+                pending.discard(fut)
+                if fut.status == "cancelled":
+                    # nothing here cancels a task: either the scheduler went away, or the data
+                    # the task needs were lost with every worker that held them
+                    if client.status != "running" or "connection-lost" in _cancel_reason(fut):
+                        raise _lost_scheduler(client)
+                    if attempts[i] > MAX_RESUBMISSIONS:
+                        row = failed_row(items[i], f"its input data were lost {attempts[i]} times with the workers")
+                    else:
+                        lost.append(i)
+                        continue
+                elif fut.status == "finished":
                     try:
                         row = fut.result()
                     except Exception as exc:  # noqa: BLE001 - the result could not be fetched
@@ -454,17 +493,16 @@ def collect(client: Any, futures: Sequence[Any], items: Sequence[Any], failed_ro
                 else:
                     try:
                         reason = repr(fut.exception(timeout=5))
-                    except Exception as exc:  # noqa: BLE001 - a cancelled future has no exception
+                    except Exception as exc:  # noqa: BLE001 - no exception to fetch
                         reason = type(exc).__name__
                     row = failed_row(items[i], f"task {fut.status}: {reason}")
-                rows[i] = row
-                pending.discard(fut)
                 fut.release()
+                rows[i] = row
                 if on_row is not None:
                     on_row(items[i], row)
-            bar.update(len(futures) - len(pending))
+            bar.update(sum(r is not None for r in rows))
             now = time.monotonic()
-            if pending and now - checked >= CHECK_EVERY:
+            if (pending or lost) and (now - checked >= CHECK_EVERY or lost):
                 checked = now
                 if client.status != "running":
                     raise _lost_scheduler(client)
@@ -474,6 +512,9 @@ def collect(client: Any, futures: Sequence[Any], items: Sequence[Any], failed_ro
                     raise _lost_scheduler(client) from None
                 if workers:
                     alone_since = None
+                    if lost:
+                        send(lost)
+                        lost = []
                 elif alone_since is None:
                     alone_since = now
                 elif now - alone_since >= worker_timeout:
@@ -481,6 +522,8 @@ def collect(client: Any, futures: Sequence[Any], items: Sequence[Any], failed_ro
                                        f"{worker_timeout:g} s (--worker-timeout)")
     finally:
         bar.close()
+        for fut in pending:
+            fut.release()
     return rows  # type: ignore[return-value]
 
 
@@ -497,14 +540,22 @@ def map_tasks(client: Any, task: Callable, items: Sequence[Any], failed_row: Cal
     if uses_own_runners(client):
         version = runner_version(runner) if runner else ""
         check_workers(client, version, worker_timeout)
-    remote, blobs = ship(client, files, version)
-    # pure=False: two runs of the same item are separate runs, not a cache hit
-    futures = client.map(task, items, pure=False, remote=remote, blobs=blobs, **kwargs)
+    files = list(files)
+    shipped: list[tuple[Remote, dict[str, Any]]] = []
+
+    def submit(batch: list[Any]) -> list[Any]:
+        if not shipped or any(f.status != "finished" for f in shipped[-1][1].values()):
+            shipped.append(ship(client, files, version))  # first, or again after the data were lost
+        remote, blobs = shipped[-1]
+        # pure=False: two runs of the same item are separate runs, not a cache hit
+        return client.map(task, batch, pure=False, remote=remote, blobs=blobs, **kwargs)
+
     try:
-        return collect(client, futures, items, failed_row, on_row, show_progress, worker_timeout)
+        return collect(client, submit, items, failed_row, on_row, show_progress, worker_timeout)
     finally:
-        for fut in blobs.values():
-            fut.release()
+        for _, blobs in shipped:
+            for fut in blobs.values():
+                fut.release()
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -526,7 +526,8 @@ def run_task_remote(task: Task, settings: Settings, remote: cluster.Remote, blob
     try:
         local = cluster.on_worker(remote, blobs)
         settings = dataclasses.replace(settings, runner=local.runner or settings.runner,
-                                       plant=local.path(settings.plant), python_env=local.python_env(settings.python_env))
+                                       plant=local.path(settings.plant),
+                                       python_env=local.python_env(settings.python_env))
         task = dataclasses.replace(task, controller=dataclasses.replace(task.controller,
                                                                         path=local.path(task.controller.path)))
     except cluster.ClusterError as exc:
@@ -821,8 +822,10 @@ def run(args: argparse.Namespace) -> int:
             try:
                 rows += run_on(client, todo, plan.settings, not args.no_progress, keep, args.worker_timeout)
             except cluster.ClusterError as exc:
-                raise SuiteError(f"{exc}; {len(kept) + cache.saved} of {len(runnable)} runs are kept in "
-                                 f"{cache.folder}: the same command again runs the rest") from None
+                done = len(kept) + cache.saved
+                keep_note = (f"; {done} of {len(runnable)} runs are kept in {cache.folder}: "
+                             "the same command again runs the rest") if done else ""
+                raise SuiteError(f"{exc}{keep_note}") from None
             finished = time.perf_counter()
     results = pd.DataFrame(sorted(rows, key=lambda r: r["task"]))
     ran = results["status"] != STATUS_NOT_APPLICABLE

@@ -453,8 +453,10 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
-        # Its lost connections are this command's one-line errors (cluster.collect), not log lines.
-        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        # Its lost connections are this command's one-line errors (cluster.collect), not log
+        # lines; dask configures some of its loggers (distributed.client, ...) one by one.
+        for name in ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]:
+            logging.getLogger(name).setLevel(logging.CRITICAL)
         try:
             client = Client(scheduler, timeout=10)
         except (OSError, TimeoutError, ValueError) as exc:
@@ -805,8 +807,10 @@ def run(args: argparse.Namespace) -> int:
             try:
                 rows = run_on(client, todo, settings, not args.no_progress, keep, args.worker_timeout)
             except cluster.ClusterError as exc:
-                raise SweepError(f"{exc}; {len(kept) + cache.saved} of {len(plan.scenarios)} runs are kept in "
-                                 f"{cache.folder}: the same command again runs the rest") from None
+                done = len(kept) + cache.saved
+                keep_note = (f"; {done} of {len(plan.scenarios)} runs are kept in {cache.folder}: "
+                             "the same command again runs the rest") if done else ""
+                raise SweepError(f"{exc}{keep_note}") from None
             finished = time.perf_counter()
     df = to_frame(sorted([*kept.values(), *rows], key=lambda r: r["scenario"]))
     paths = write_tables(df, plan.out)
