@@ -460,7 +460,7 @@ def fmu_cs(fmu: Path) -> Path:
 
 
 def add_arguments(sp) -> None:
-    from .cli import repo_root
+    from .sweep import repo_root  # not .cli: cli imports this module
 
     root = repo_root()
     sp.add_argument("--dist", type=Path, default=root / "dist", help="folder with the FMI 2.0 FMUs (default: %(default)s)")
