@@ -17,7 +17,7 @@ if [ ! -x .venv/bin/python ]; then
     echo "==> creating the virtual environment .venv"
     python3 -m venv .venv
 fi
-echo "==> installing the pinned Python packages"
+echo "==> installing the pinned Python packages and the study (pip builds its native runner, cosim-run)"
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps -e study
 

@@ -39,6 +39,8 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps -e study
 echo "==> Python tests"
 .venv/bin/python -m pytest -q tests/python
+echo "==> the study's wheel on a Dask cluster that cannot see the checkout (tests/cluster/run.sh)"
+tests/cluster/run.sh
 
 # Last, so that a platform difference does not hide the results above.
 echo "==> Windows x86_64 binaries under Wine (tests/platforms/windows.sh)"
