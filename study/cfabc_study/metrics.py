@@ -16,7 +16,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 INF = math.inf
 BUTTERWORTH_Q = 1.0 / math.sqrt(2.0)
@@ -87,13 +86,21 @@ def _prewarped(wt: Weighting, fs: float) -> Weighting:
                      warp(wt.f5), wt.q5, warp(wt.f6), wt.q6, wt.k)
 
 
+def _signal():
+    """scipy.signal, imported when a filter is first needed: it takes seconds, and every
+    command line (the sweep's and the suite's too) imports this module through the CLI."""
+    from scipy import signal
+
+    return signal
+
+
 def weighting_sos(wt: Weighting, fs: float, prewarp: bool = True) -> np.ndarray:
     """Second-order sections of the digital weighting filter at sample rate fs."""
     src = _prewarped(wt, fs) if prewarp else wt
     rows = []
     for b, a in analog_sections(src):
         # every section has a second-order denominator, so bilinear gives biquads
-        bz, az = signal.bilinear(b, a, fs)
+        bz, az = _signal().bilinear(b, a, fs)
         rows.append(np.concatenate([bz, az]) / az[0])
     sos = np.array(rows)
     sos[0, :3] *= wt.k
@@ -102,7 +109,7 @@ def weighting_sos(wt: Weighting, fs: float, prewarp: bool = True) -> np.ndarray:
 
 def weight(x, fs: float, wt: Weighting) -> np.ndarray:
     """The frequency-weighted signal (zero initial state)."""
-    return signal.sosfilt(weighting_sos(wt, fs), np.asarray(x, dtype=float))
+    return _signal().sosfilt(weighting_sos(wt, fs), np.asarray(x, dtype=float))
 
 
 def rms(x) -> float:
