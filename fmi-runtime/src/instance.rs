@@ -319,13 +319,10 @@ impl<M: FmuModel> Instance<M> {
             logger.status(Status::Error, &message);
             return Err(message);
         }
+        // The table's consistency (Table::check) is a property of the build, not of the
+        // instance: write_tokens refuses to build an FMU whose table fails it, and each FMU
+        // crate's tests check it again (conformance::value_reference_problems).
         let table = Table::<M>::new();
-        let problems = table.check();
-        if !problems.is_empty() {
-            let message = format!("{f}: inconsistent variable table: {}", problems.join("; "));
-            logger.status(Status::Fatal, &message);
-            return Err(message);
-        }
         let resource_dir = resource_location.and_then(resource_path);
         let states = table.states();
         let instance = Instance {

@@ -1,4 +1,6 @@
-//! A generic FMI 2.0 Co-Simulation runtime.
+//! A generic FMI runtime: FMI 2.0 and FMI 3.0, Co-Simulation and Model Exchange, from one
+//! variable table per model, with the model description, the GUID and token, the getters
+//! and setters and the directional derivatives all derived from that table.
 //!
 //! Three layers, each in its own room:
 //! - [`abi`] and the [`export_fmi2!`] and [`export_fmi3!`] macros: the only `unsafe` code. It checks pointers,
@@ -346,9 +348,17 @@ pub fn describe_main<M: FmuModel>() -> std::process::ExitCode {
 /// description writes them, and writes `$OUT_DIR/tokens.rs` with the constants `GUID` and
 /// `INSTANTIATION_TOKEN`. The build script compiles the crate's model file itself (with
 /// `#[path]`), so the constants and the XML of the same build cannot differ, and
-/// instantiation compares strings instead of writing and hashing the XML.
+/// instantiation compares strings instead of writing and hashing the XML. It also refuses
+/// a variable table that fails `Table::check`, the one place that
+/// check runs (the FMU crates' tests run it again).
 pub fn write_tokens<M: FmuModel>() -> std::process::ExitCode {
     let result = (|| -> Result<std::path::PathBuf, Box<dyn std::error::Error>> {
+        // Checked here, once per build, so that no instance has to: an inconsistent
+        // variable table stops the build of the FMU with its problems listed.
+        let problems = table::Table::<M>::new().check();
+        if !problems.is_empty() {
+            return Err(format!("inconsistent variable table: {}", problems.join("; ")).into());
+        }
         let description = describe::<M>();
         let guid = description.guid()?;
         let token = description.instantiation_token()?;

@@ -2,9 +2,23 @@
 //! never interpreted), always with a declared category, and never through a NULL logger.
 
 use crate::types::{
-    fmi2CallbackLogger, fmi2ComponentEnvironment, fmi3InstanceEnvironment, fmi3LogMessageCallback, Status,
+    fmi2CallbackLogger, fmi2ComponentEnvironment, fmi2Status, fmi2String, fmi3InstanceEnvironment,
+    fmi3LogMessageCallback, fmi3Status, fmi3String, Status,
 };
-use std::ffi::CString;
+use std::ffi::{CStr, CString};
+
+/// The master's FMI 2.0 logger function (the non-NULL case of `fmi2CallbackLogger`).
+pub type Fmi2Callback =
+    unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+/// The master's FMI 3.0 `logMessage` function.
+pub type Fmi3Callback = unsafe extern "C" fn(fmi3InstanceEnvironment, fmi3Status, fmi3String, fmi3String);
+
+/// Delivers one message (instance name, status, category, message) through the FMI 2.0
+/// callback. The ABI layer hands it down at instantiation, since calling into the master
+/// is `unsafe` and belongs there; this module knows nothing above it.
+pub type Fmi2Deliver = fn(Fmi2Callback, fmi2ComponentEnvironment, &CStr, Status, &CStr, &CStr);
+/// Delivers one message (status, category, message) through the FMI 3.0 callback.
+pub type Fmi3Deliver = fn(Fmi3Callback, fmi3InstanceEnvironment, Status, &CStr, &CStr);
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Category {
@@ -61,10 +75,12 @@ enum Sink {
     Fmi2 {
         callback: fmi2CallbackLogger,
         environment: fmi2ComponentEnvironment,
+        deliver: Fmi2Deliver,
     },
     Fmi3 {
         callback: fmi3LogMessageCallback,
         environment: fmi3InstanceEnvironment,
+        deliver: Fmi3Deliver,
     },
 }
 
@@ -84,10 +100,16 @@ impl Logger {
     pub fn new(
         callback: fmi2CallbackLogger,
         environment: fmi2ComponentEnvironment,
+        deliver: Fmi2Deliver,
         instance_name: &str,
         logging_on: bool,
     ) -> Logger {
-        Self::with_sink(Sink::Fmi2 { callback, environment }, instance_name, logging_on)
+        let sink = Sink::Fmi2 {
+            callback,
+            environment,
+            deliver,
+        };
+        Self::with_sink(sink, instance_name, logging_on)
     }
 
     /// The FMI 3.0 logger: its callback takes no instance name, the environment tells
@@ -95,10 +117,28 @@ impl Logger {
     pub fn new_fmi3(
         callback: fmi3LogMessageCallback,
         environment: fmi3InstanceEnvironment,
+        deliver: Fmi3Deliver,
         instance_name: &str,
         logging_on: bool,
     ) -> Logger {
-        Self::with_sink(Sink::Fmi3 { callback, environment }, instance_name, logging_on)
+        let sink = Sink::Fmi3 {
+            callback,
+            environment,
+            deliver,
+        };
+        Self::with_sink(sink, instance_name, logging_on)
+    }
+
+    /// A logger without a master's callback (its messages go nowhere): for instances made
+    /// outside a master, as the Rust tests make them.
+    pub fn detached(instance_name: &str, logging_on: bool) -> Logger {
+        fn nowhere(_: Fmi2Callback, _: fmi2ComponentEnvironment, _: &CStr, _: Status, _: &CStr, _: &CStr) {}
+        let sink = Sink::Fmi2 {
+            callback: None,
+            environment: std::ptr::null_mut(),
+            deliver: nowhere,
+        };
+        Self::with_sink(sink, instance_name, logging_on)
     }
 
     fn with_sink(sink: Sink, instance_name: &str, logging_on: bool) -> Logger {
@@ -142,7 +182,8 @@ impl Logger {
             Sink::Fmi2 {
                 callback: Some(callback),
                 environment,
-            } => crate::abi::fmi2::invoke_logger(
+                deliver,
+            } => deliver(
                 callback,
                 environment,
                 &self.instance_name,
@@ -153,7 +194,8 @@ impl Logger {
             Sink::Fmi3 {
                 callback: Some(callback),
                 environment,
-            } => crate::abi::fmi3::invoke_log_message(
+                deliver,
+            } => deliver(
                 callback,
                 environment,
                 status,

@@ -89,14 +89,8 @@ fn guid() -> String {
 }
 
 fn fresh() -> Instance<Toy> {
-    Instance::<Toy>::new(
-        Api::Fmi2,
-        "toy instance",
-        &guid(),
-        None,
-        Logger::new(None, std::ptr::null_mut(), "toy", false),
-    )
-    .expect("GUID matches")
+    Instance::<Toy>::new(Api::Fmi2, "toy instance", &guid(), None, Logger::detached("toy", false))
+        .expect("GUID matches")
 }
 
 fn initialized() -> Instance<Toy> {
@@ -120,7 +114,7 @@ fn wrong_guid_is_refused() {
         "t",
         "{00000000-0000-0000-0000-000000000000}",
         None,
-        Logger::new(None, std::ptr::null_mut(), "t", true),
+        Logger::detached("t", true),
     );
     assert!(r.is_err());
 }
@@ -309,21 +303,14 @@ fn model_description_is_consistent() {
 
 fn fresh_fmi3() -> Instance<Toy> {
     let token = Instance::<Toy>::expected_token(Api::Fmi3).expect("the toy's token");
-    Instance::<Toy>::new(
-        Api::Fmi3,
-        "toy 3",
-        &token,
-        None,
-        Logger::new_fmi3(None, std::ptr::null_mut(), "toy 3", false),
-    )
-    .expect("token matches")
+    Instance::<Toy>::new(Api::Fmi3, "toy 3", &token, None, Logger::detached("toy 3", false)).expect("token matches")
 }
 
 #[test]
 fn each_version_answers_to_its_own_token_only() {
     let token = Instance::<Toy>::expected_token(Api::Fmi3).unwrap();
     assert_ne!(token, guid(), "the FMI 3.0 token is derived from the FMI 3.0 document");
-    let logger = || Logger::new_fmi3(None, std::ptr::null_mut(), "t", false);
+    let logger = || Logger::detached("t", false);
     let refused = Instance::<Toy>::new(Api::Fmi3, "t", &guid(), None, logger());
     let message = refused.err().expect("the FMI 2.0 GUID is not an FMI 3.0 token");
     assert!(

@@ -1,5 +1,5 @@
 //! `HeavyVehicle7Dof`: the 7-DOF nonlinear heavy-vehicle plant of `vehicle-model` as an
-//! FMI 2.0 and FMI 3.0 Co-Simulation FMU. The variable table and the glue between runtime
+//! FMI 2.0 and FMI 3.0 Co-Simulation and Model Exchange FMU. The variable table and the glue between runtime
 //! and model are in `model.rs`, which build.rs compiles too; this file adds the tokens of
 //! the build and the exported C functions.
 

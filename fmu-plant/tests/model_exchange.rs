@@ -22,7 +22,7 @@ fn continuous_instance(road_source: i32) -> Instance<PlantFmu> {
         "me",
         &token,
         None,
-        Logger::new(None, std::ptr::null_mut(), "me", false),
+        Logger::detached("me", false),
     )
     .expect("instantiate");
     i.setup_experiment(None, 0.0, None).unwrap();

@@ -1,4 +1,5 @@
-//! A typed FMI Co-Simulation model description and its writers, for FMI 2.0 and 3.0.
+//! A typed FMI model description (Co-Simulation and Model Exchange) and its writers, for
+//! FMI 2.0 and 3.0.
 //!
 //! The writers emit the elements in the order the XSD of each version demands and never
 //! write an empty list element; fmi-schema's own writer breaks both rules, which is why

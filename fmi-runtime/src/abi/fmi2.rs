@@ -4,7 +4,7 @@
 
 use super::{guarded as guarded_any, into_handle, output_slice, panic_message, text};
 use crate::api::Api;
-use crate::logging::Logger;
+use crate::logging::{Fmi2Callback, Logger};
 use crate::types::*;
 use crate::{FmiError, FmuModel, Instance, Interface};
 use std::ffi::{c_char, CStr};
@@ -25,8 +25,8 @@ unsafe fn guarded<M: FmuModel>(
 }
 
 /// Calls the master's logger with the format "%s" and the message as its only argument.
-pub(crate) fn invoke_logger(
-    callback: unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...),
+fn invoke_logger(
+    callback: Fmi2Callback,
     environment: fmi2ComponentEnvironment,
     instance_name: &CStr,
     status: Status,
@@ -97,6 +97,7 @@ pub unsafe fn instantiate<M: FmuModel>(
         let logger = Logger::new(
             callback,
             environment,
+            invoke_logger,
             name.as_deref().unwrap_or("(NULL)"),
             logging_on != 0,
         );
@@ -144,7 +145,7 @@ pub unsafe fn instantiate<M: FmuModel>(
         }
     }));
     outcome.unwrap_or_else(|payload| {
-        Logger::new(callback, environment, M::MODEL_IDENTIFIER, true).status(
+        Logger::new(callback, environment, invoke_logger, M::MODEL_IDENTIFIER, true).status(
             Status::Error,
             &format!("fmi2Instantiate: internal error (panic: {})", panic_message(&*payload)),
         );

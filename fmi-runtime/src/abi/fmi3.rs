@@ -8,7 +8,7 @@
 
 use super::{check_value_count, guarded, input_slice, into_handle, output_slice, panic_message, text};
 use crate::api::{Api, Call};
-use crate::logging::Logger;
+use crate::logging::{Fmi3Callback, Logger};
 use crate::types::*;
 use crate::{FmuModel, Instance, Interface, Status};
 use std::ffi::{c_char, CStr};
@@ -18,8 +18,8 @@ use std::ptr;
 const API: Api = Api::Fmi3;
 
 /// Calls the master's `logMessage` callback.
-pub(crate) fn invoke_log_message(
-    callback: unsafe extern "C" fn(fmi3InstanceEnvironment, fmi3Status, fmi3String, fmi3String),
+fn invoke_log_message(
+    callback: Fmi3Callback,
     environment: fmi3InstanceEnvironment,
     status: Status,
     category: &CStr,
@@ -64,6 +64,7 @@ pub unsafe fn instantiate_co_simulation<M: FmuModel>(
         let logger = Logger::new_fmi3(
             log_message,
             instance_environment,
+            invoke_log_message,
             name.as_deref().unwrap_or("(NULL)"),
             logging_on,
         );
@@ -103,7 +104,14 @@ pub unsafe fn instantiate_co_simulation<M: FmuModel>(
         }
     }));
     outcome.unwrap_or_else(|payload| {
-        Logger::new_fmi3(log_message, instance_environment, M::MODEL_IDENTIFIER, true).status(
+        Logger::new_fmi3(
+            log_message,
+            instance_environment,
+            invoke_log_message,
+            M::MODEL_IDENTIFIER,
+            true,
+        )
+        .status(
             Status::Error,
             &format!("{F}: internal error (panic: {})", panic_message(&*payload)),
         );
@@ -136,6 +144,7 @@ pub unsafe fn instantiate_model_exchange<M: FmuModel>(
         let logger = Logger::new_fmi3(
             log_message,
             instance_environment,
+            invoke_log_message,
             name.as_deref().unwrap_or("(NULL)"),
             logging_on,
         );
@@ -164,7 +173,14 @@ pub unsafe fn instantiate_model_exchange<M: FmuModel>(
         }
     }));
     outcome.unwrap_or_else(|payload| {
-        Logger::new_fmi3(log_message, instance_environment, M::MODEL_IDENTIFIER, true).status(
+        Logger::new_fmi3(
+            log_message,
+            instance_environment,
+            invoke_log_message,
+            M::MODEL_IDENTIFIER,
+            true,
+        )
+        .status(
             Status::Error,
             &format!("{F}: internal error (panic: {})", panic_message(&*payload)),
         );
@@ -248,7 +264,7 @@ pub fn instantiate_other<M: FmuModel>(
     log_message: fmi3LogMessageCallback,
 ) -> fmi3Instance {
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        Logger::new_fmi3(log_message, instance_environment, M::MODEL_IDENTIFIER, true).status(
+        Logger::new_fmi3(log_message, instance_environment, invoke_log_message, M::MODEL_IDENTIFIER, true).status(
             Status::Error,
             &format!(
                 "{function}: {} does not implement {interface}; it is a Co-Simulation FMU (fmi3InstantiateCoSimulation)",

@@ -1,7 +1,7 @@
 //! Test harness for the packaged FMUs' C ABI, FMI 2.0 and FMI 3.0: finds and unpacks
 //! `dist/*.fmu` and `dist/fmi3/*.fmu` (building them first if needed), dlopens the shared
-//! library with libloading, binds the 34 FMI 2.0 Co-Simulation functions or the 75 FMI 3.0
-//! functions with the header-exact types of fmi-sys, and drives instances as a master
+//! library with libloading, binds the FMI 2.0 functions (Co-Simulation and Model Exchange)
+//! or the 75 FMI 3.0 functions with the header-exact types of fmi-sys, and drives instances as a master
 //! would, with a logger that records every message. [`AnyFmu`] and [`AnyInstance`] are
 //! what both versions have, so that each check is written once for both.
 //!
