@@ -261,6 +261,28 @@ pub(super) fn check_value_count(function: &'static str, n_references: usize, n_v
     })
 }
 
+/// The frame every get and set shares: the instance guard, the nValues check and the
+/// value references as a slice; `body` does the rest with the instance and the references.
+///
+/// # Safety
+/// `c` is NULL or a live instance of `M` created through `api`; a non-NULL `vr` points to
+/// `n` value references valid for the call.
+unsafe fn access_values<M: FmuModel>(
+    api: Api,
+    c: *mut c_void,
+    f: &'static str,
+    (vr, n, n_values): (*const u32, usize, usize),
+    body: impl FnOnce(&mut Instance<M>, &[u32]) -> Result<Status, FmiError>,
+) -> c_uint {
+    // SAFETY: forwarded contract.
+    unsafe {
+        guarded::<M>(api, c, f, |i| {
+            check_value_count(f, n, n_values)?;
+            body(i, input_slice(vr, n, f, "vr")?)
+        })
+    }
+}
+
 /// Get for the value types whose C element type is the Rust value type (Real/Float64,
 /// Integer/Int32).
 ///
@@ -275,11 +297,10 @@ pub unsafe fn get_values<M: FmuModel, T: ValueType>(
     n_values: usize,
 ) -> c_uint {
     let f = T::GET.name(api);
-    // SAFETY: forwarded contract.
+    // SAFETY: forwarded contract; `value` points to `n` writable values or is NULL.
     unsafe {
-        guarded::<M>(api, c, f, |i| {
-            check_value_count(f, n, n_values)?;
-            i.get(input_slice(vr, n, f, "vr")?, output_slice(value, n, f, "value")?)
+        access_values::<M>(api, c, f, (vr, n, n_values), |i, refs| {
+            i.get(refs, output_slice(value, n, f, "value")?)
         })
     }
 }
@@ -295,11 +316,10 @@ pub unsafe fn set_values<M: FmuModel, T: ValueType>(
     n_values: usize,
 ) -> c_uint {
     let f = T::SET.name(api);
-    // SAFETY: forwarded contract.
+    // SAFETY: forwarded contract; `value` points to `n` values or is NULL.
     unsafe {
-        guarded::<M>(api, c, f, |i| {
-            check_value_count(f, n, n_values)?;
-            i.set(input_slice(vr, n, f, "vr")?, input_slice(value, n, f, "value")?)
+        access_values::<M>(api, c, f, (vr, n, n_values), |i, refs| {
+            i.set(refs, input_slice(value, n, f, "value")?)
         })
     }
 }
@@ -318,11 +338,9 @@ pub unsafe fn get_booleans<M: FmuModel, B: Copy>(
     to_c: fn(bool) -> B,
 ) -> c_uint {
     let f = Call::GetBoolean.name(api);
-    // SAFETY: forwarded contract.
+    // SAFETY: forwarded contract; `value` points to `n` writable values or is NULL.
     unsafe {
-        guarded::<M>(api, c, f, |i| {
-            check_value_count(f, n, n_values)?;
-            let refs = input_slice(vr, n, f, "vr")?;
+        access_values::<M>(api, c, f, (vr, n, n_values), |i, refs| {
             let out = output_slice(value, n, f, "value")?;
             let mut values = vec![false; n];
             let status = i.get(refs, &mut values)?;
@@ -346,11 +364,9 @@ pub unsafe fn set_booleans<M: FmuModel, B: Copy + Default + PartialEq>(
     n_values: usize,
 ) -> c_uint {
     let f = Call::SetBoolean.name(api);
-    // SAFETY: forwarded contract.
+    // SAFETY: forwarded contract; `value` points to `n` values or is NULL.
     unsafe {
-        guarded::<M>(api, c, f, |i| {
-            check_value_count(f, n, n_values)?;
-            let refs = input_slice(vr, n, f, "vr")?;
+        access_values::<M>(api, c, f, (vr, n, n_values), |i, refs| {
             let values: Vec<bool> = input_slice(value, n, f, "value")?
                 .iter()
                 .map(|&b| b != B::default())
@@ -371,12 +387,11 @@ pub unsafe fn get_strings<M: FmuModel>(
     n_values: usize,
 ) -> c_uint {
     let f = Call::GetString.name(api);
-    // SAFETY: forwarded contract.
+    // SAFETY: forwarded contract; `value` points to `n` writable pointers or is NULL.
     unsafe {
-        guarded::<M>(api, c, f, |i| {
-            check_value_count(f, n, n_values)?;
+        access_values::<M>(api, c, f, (vr, n, n_values), |i, refs| {
             output_slice(value, n, f, "value")?;
-            i.get_string(input_slice(vr, n, f, "vr")?)
+            i.get_string(refs)
         })
     }
 }
@@ -392,12 +407,11 @@ pub unsafe fn set_strings<M: FmuModel>(
     n_values: usize,
 ) -> c_uint {
     let f = Call::SetString.name(api);
-    // SAFETY: forwarded contract.
+    // SAFETY: forwarded contract; `value` points to `n` string pointers or is NULL.
     unsafe {
-        guarded::<M>(api, c, f, |i| {
-            check_value_count(f, n, n_values)?;
+        access_values::<M>(api, c, f, (vr, n, n_values), |i, refs| {
             input_slice(value, n, f, "value")?;
-            i.set_string(input_slice(vr, n, f, "vr")?)
+            i.set_string(refs)
         })
     }
 }
