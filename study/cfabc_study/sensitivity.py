@@ -41,7 +41,6 @@ import json
 import math
 import os
 import shlex
-import shutil
 import sys
 import time
 import zipfile
@@ -434,17 +433,13 @@ def freeze_fmus(plant: Path, controller: Path, out: Path) -> tuple[Path, Path, s
     """Copies of the FMUs under OUT/fmus/DIGEST: a study of an hour must not see the FMUs
     change under it when dist/ is rebuilt meanwhile."""
     digest = fmu_digest([plant, controller])
-    folder = out / "fmus" / digest
-    folder.mkdir(parents=True, exist_ok=True)
-    copies = []
-    for src in (plant, controller):
-        dst = folder / src.name
-        if not dst.is_file():
-            tmp = dst.with_suffix(".tmp")
-            shutil.copyfile(src, tmp)
-            os.replace(tmp, dst)
-        copies.append(dst)
-    if fmu_digest(copies) != digest:  # dist/ changed while it was copied
+    try:
+        data = {src.name: src.read_bytes() for src in (plant, controller)}
+    except OSError as exc:
+        raise SweepError(f"cannot read {exc.filename}: {exc.strerror}") from None
+    frozen = sweep.freeze(data, out / "fmus" / digest)
+    copies = [frozen[plant.name], frozen[controller.name]]
+    if fmu_digest(copies) != digest:  # dist/ changed while it was read
         raise SweepError(f"{plant.parent} changed while it was read; run again")
     return copies[0], copies[1], digest
 

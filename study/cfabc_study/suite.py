@@ -74,7 +74,7 @@ from . import systems
 from .names import CONTROLLER_FMU, PLANT_FMU, fmu_dir
 from .options import positive
 from .suite_scenarios import EventRoad, Scenario, ScenarioError, load_folder, select
-from .sweep import (ListOption, SweepError, _seeds, add_cluster_arguments, dask_client, default_workers, describe_client,
+from .sweep import (ListOption, SweepError, freeze, _seeds, add_cluster_arguments, dask_client, default_workers, describe_client,
                     find_runner, map_on)
 
 PROG = "cfabc_study suite"
@@ -773,12 +773,7 @@ def run(args: argparse.Namespace) -> int:
         f" ({n_na} scenario{'s' if n_na > 1 else ''} not applicable to the plant: {len(runnable)} runs)"
     print(f"{PROG}: {len(plan.scenarios)} scenarios x {len(plan.controllers)} controllers "
           f"({', '.join(c.label for c in plan.controllers)}) = {len(plan.tasks)} runs{skipped}", flush=True)
-    snapshot = Path(plan.settings.plant).parent
-    snapshot.mkdir(parents=True, exist_ok=True)
-    for old in [*snapshot.glob("*.fmu"), *snapshot.glob(f"*{systems.SSP_SUFFIX}")]:
-        old.unlink()
-    for name, data in plan.files.items():
-        (snapshot / name).write_bytes(data)
+    freeze(plan.files, Path(plan.settings.plant).parent, clear=True)
     series = Path(plan.settings.series_dir)
     series.mkdir(parents=True, exist_ok=True)
     # An earlier invocation's rows of these very runs (cluster.ResultCache), with their series

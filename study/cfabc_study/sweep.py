@@ -104,6 +104,25 @@ class SweepError(Exception):
     """An error the command line reports as one line."""
 
 
+def freeze(files: dict[str, bytes], folder: Path, clear: bool = False) -> dict[str, Path]:
+    """Writes the models' bytes (FMUs, SSP archives) to ``folder/NAME``, each through a
+    temporary file and a rename, and returns their paths: a long study then runs exactly the
+    bytes it checked, whatever happens to dist/ meanwhile, and a reader never sees half a
+    file. With ``clear``, the FMUs and SSP archives of an earlier snapshot go first."""
+    folder.mkdir(parents=True, exist_ok=True)
+    if clear:
+        for old in [*folder.glob("*.fmu"), *folder.glob(f"*{systems.SSP_SUFFIX}")]:
+            old.unlink()
+    paths = {}
+    for name, data in files.items():
+        path = folder / name
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+        paths[name] = path
+    return paths
+
+
 def repo_root() -> Path:
     """The repository this package sits in (study/cfabc_study/..), else the working directory."""
     here = Path(__file__).resolve().parents[2]
