@@ -132,6 +132,12 @@ def outputs_of(unzipped: Unzipped) -> list[str]:
     return [v.name for v in unzipped.description.modelVariables if v.causality == "output" and v.type == "Real"]
 
 
+#: every logger handed to fmpy's native proxy, for the life of the process: the proxy keeps
+#: the last one in a global that all later fmpy calls use (its default callbacks included),
+#: so a logger freed with its test would be called after it is gone (a segfault)
+_PROXIED_LOGGERS: list = []
+
+
 def capturing_callbacks(sink: list) -> fmi2CallbackFunctions:
     """Callbacks whose logger appends (status, category, message, instance name) to `sink`;
     fmpy's native proxy formats the variadic message before it reaches Python."""
@@ -143,6 +149,7 @@ def capturing_callbacks(sink: list) -> fmi2CallbackFunctions:
     callbacks.logger = fmi2CallbackLoggerTYPE(logger)
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    _PROXIED_LOGGERS.append(callbacks)
     addLoggerProxy(byref(callbacks))
     return callbacks
 

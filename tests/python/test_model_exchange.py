@@ -13,7 +13,7 @@ from fmpy.fmi2 import FMU2Model
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmu_helpers import CONTROLLER_FMU, DIST, PLANT_FMU, Unzipped
+from fmu_helpers import CONTROLLER_FMU, DIST, PLANT_FMU, Unzipped, capturing_callbacks
 
 PLANT_FMU3 = DIST / "fmi3" / "HeavyVehicle7Dof.fmu"
 CONTROLLER_FMU3 = DIST / "fmi3" / "CfabcController.fmu"
@@ -75,13 +75,15 @@ def test_the_controller_stays_co_simulation_only():
     assert root.find("ModelExchange") is None and root.find("CoSimulation") is not None
     md = read_model_description(str(CONTROLLER_FMU))
     unzipped = Unzipped.open(CONTROLLER_FMU)
+    log: list = []
     try:
         model = FMU2Model(guid=md.guid, unzipDirectory=unzipped.directory,
                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName="me")
         with pytest.raises(Exception):
-            model.instantiate()
+            model.instantiate(callbacks=capturing_callbacks(log))
     finally:
         unzipped.remove()
+    assert any("Co-Simulation (1) only" in message for _, _, message, _ in log), log
 
 
 @pytest.fixture(scope="module")
