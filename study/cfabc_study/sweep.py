@@ -680,6 +680,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p)
     p.add_argument("--plot-metric", choices=tuple(METRICS), default="rms_az",
                    help="metric of the heat map (default: %(default)s)")
+    p.add_argument("--no-plots", action="store_true", help="the tables only, no figures")
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
@@ -796,7 +797,6 @@ def describe_design(plan: Plan) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """The sweep command; returns the exit code (1 if any run failed)."""
-    from . import sweep_plots
 
     plan = plan_from_args(args)
     print(f"{PROG}: {describe_design(plan)}", flush=True)
@@ -835,7 +835,11 @@ def run(args: argparse.Namespace) -> int:
     paths = write_tables(df, plan.out)
     failed = int((df["error"] != "").sum())
     ok = df[df["error"] == ""]
-    figures = sweep_plots.write_all(ok, plan.out, args.plot_metric) if len(ok) else []
+    figures = []
+    if len(ok) and not args.no_plots:
+        from . import sweep_plots
+
+        figures = sweep_plots.write_all(ok, plan.out, args.plot_metric)
     seconds = finished - started
     meta = {
         "command": getattr(args, "command_line", None) or " ".join(shlex.quote(a) for a in sys.argv),

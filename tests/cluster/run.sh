@@ -8,11 +8,13 @@
 #     where the checkout is an empty tmpfs (unshare --mount; needs root, as CI has);
 #  4. a sweep, the suite (two scenarios) and a small sensitivity study with --scheduler,
 #     from the same environment, outside the checkout: every run succeeds and the tables
-#     (and the suite's series files) equal those of a LocalCluster run bit for bit;
+#     (and the suite's series files) equal bit for bit those of a LocalCluster run from the
+#     checkout (its .venv and target/release/cosim-run);
 #  5. faults: a worker SIGKILLed mid-sweep (its tasks run elsewhere, every row once); the
-#     scheduler SIGKILLed mid-sweep and, later, the last worker (one line, a non-zero exit,
-#     the finished rows kept, the same command resumes to the same table); no worker at all,
-#     and a worker whose runner is of another version (one line each).
+#     last worker SIGKILLed mid-sweep, then, in the same command run again, the scheduler
+#     (one line and exit status 1 each time, the finished rows kept; the same command again
+#     resumes, to the same table); no worker at all, and a worker whose runner is of another
+#     version (one line each).
 #
 # Usage: tests/cluster/run.sh [--keep] (keep the work folder for a look)
 set -euo pipefail
@@ -30,6 +32,12 @@ case "$WORK/" in "$REPO"/*) echo "cluster test: the work folder $WORK is inside 
 pids=()
 cleanup() {
     for pid in "${pids[@]}"; do kill "$pid" 2>/dev/null || true; done
+    # a worker whose scheduler is gone may not stop on SIGTERM: give them 5 s
+    for _ in $(seq 50); do
+        [ -z "$(jobs -rp)" ] && break
+        sleep 0.1
+    done
+    for pid in $(jobs -rp); do kill -9 "$pid" 2>/dev/null || true; done
     wait 2>/dev/null || true
     if [ "$keep" = --keep ]; then echo "    kept $WORK"; else rm -rf "$WORK"; fi
 }
@@ -54,6 +62,35 @@ assert runner and "cfabc_study/cluster.py" in names, names
 print(f"    {sys.argv[1].rsplit('/', 1)[-1]}: {len(names)} files, the runner as {runner[0]}; the source tree unchanged")
 EOF
 
+SWEEP=(sweep --load-ratios 0,0.4 --road-classes C,paper --speeds 20,40 --modes passive,cbc,cfabc --duration 5
+       --dist "$REPO/dist" --no-progress)
+N_SWEEP=24
+SUITE=(suite --scenarios paper,bump-right-20 --max-duration 1 --scenario-dir "$REPO/scenarios"
+       --dist "$REPO/dist" --no-progress)
+SENSITIVITY=(sensitivity --factors eps,k1 --trajectories 1 --samples 2 --sobol-factors 2 --seeds 1
+             --pareto-scales 1 --duration 1 --no-docs --dist "$REPO/dist" --no-progress)
+
+# The reference: each command on a LocalCluster from the checkout (its .venv, its own
+# target/release/cosim-run), as ./run.sh leaves it; in the background while the
+# environment and the cluster come up.
+command_args() {
+    case $1 in
+        sweep) args=("${SWEEP[@]}") ;;
+        suite) args=("${SUITE[@]}") ;;
+        sensitivity) args=("${SENSITIVITY[@]}") ;;
+    esac
+}
+reference() {
+    for cmd in sweep suite sensitivity; do
+        command_args "$cmd"
+        (cd "$WORK" && PYTHONPATH="$REPO/study" "$PY" -m cfabc_study "${args[@]}" --workers 1 \
+            --out "$WORK/local/$cmd") >"$WORK/local-$cmd.log" 2>&1 || return 1
+    done
+}
+reference &
+ref=$!
+pids+=("$ref")
+
 echo "==> [$((SECONDS - t0)) s] cluster: a virtual environment outside the checkout with only the wheel"
 python3 -m venv --without-pip "$WORK/venv"
 VENV=$WORK/venv
@@ -63,10 +100,12 @@ sed 's/\[[^]]*\]//' requirements.txt >"$WORK/constraints.txt"  # pip's constrain
 [ -x "$VENV/bin/cosim-run" ] || fail "the wheel installed no cosim-run"
 echo "    $VENV: $("$VENV/bin/cosim-run" --version), $(ls "$VENV"/lib/python3*/site-packages | wc -l) entries in site-packages"
 
-# A command in a mount namespace of its own where the checkout is an empty tmpfs.
+# A command in a mount namespace of its own where the checkout is an empty tmpfs, with its
+# temporary files in the work folder (a killed worker leaves its runs' folders behind).
+mkdir -p "$WORK/tmp"
 hidden() {
-    exec unshare --mount -- bash -c 'mount -t tmpfs -o size=1m,mode=0555 cfabc-hidden "$1" && shift && cd / &&
-        exec env -u PYTHONPATH "$@"' hidden "$REPO" "$@"
+    exec unshare --mount -- bash -c 'mount -t tmpfs -o size=1m,mode=0555 cfabc-hidden "$1" && cd / &&
+        exec env -u PYTHONPATH TMPDIR="$2" "${@:3}"' hidden "$REPO" "$WORK/tmp" "$@"
 }
 scheduler() {  # scheduler NAME: its address in $address, its pid in $spid
     rm -f "$WORK/$1.json"
@@ -101,102 +140,106 @@ wait_rows() {  # wait_rows OUT N: until N rows are kept in OUT/cache
     fail "no row reached $1/cache"
 }
 
-SWEEP=(sweep --load-ratios 0,0.4 --road-classes C,paper --speeds 20,40 --modes passive,cbc,cfabc --duration 5
-       --dist "$REPO/dist" --no-progress)
-N_SWEEP=24
-SUITE=(suite --scenarios paper,bump-right-20 --max-duration 1 --scenario-dir "$REPO/scenarios"
-       --dist "$REPO/dist" --no-progress)
-SENSITIVITY=(sensitivity --factors eps,k1 --trajectories 1 --samples 2 --sobol-factors 2 --seeds 1
-             --pareto-scales 1 --duration 1 --no-docs --dist "$REPO/dist" --no-progress)
+# The faults, on a cluster of their own (in the background, beside the commands above).
+FAULT=("${SWEEP[@]}" --no-plots --scheduler)
+faults() {
+    local first=${#pids[@]}
+    trap 'for pid in "${pids[@]:first}"; do kill -9 "$pid" 2>/dev/null || true; done' EXIT
+    scheduler f1
+    f1=$spid
+    worker fw1 "$address"
+    w1=$wpid
+    worker fw2 "$address"
+    w2=$wpid
+    check workers "$address" "$REPO" 2 >/dev/null
+    for _ in $(seq 3000); do  # the reference sweep, to compare with
+        [ -s "$WORK/local/sweep/sweep.json" ] && break
+        sleep 0.1
+    done
+
+    echo "==> [$((SECONDS - t0)) s] cluster faults: a worker killed (SIGKILL) in the middle of a sweep"
+    client "${FAULT[@]}" "$address" --out "$WORK/kill-worker" >"$WORK/kill-worker.log" 2>&1 &
+    sweep=$!
+    wait_rows "$WORK/kill-worker" 1
+    slay "$w1"
+    echo "    killed worker fw1 (pid $w1) with $(rows_in "$WORK/kill-worker") of $N_SWEEP rows in"
+    wait "$sweep" || fail "the sweep did not survive the killed worker: $(tail -3 "$WORK/kill-worker.log")"
+    grep -h "Remove worker" "$WORK/f1.log" | sed 's/^.* - /    scheduler: /' | cut -c1-160 | head -1
+    check rows "$WORK/kill-worker" "$N_SWEEP"
+    check same sweep "$WORK/local/sweep" "$WORK/kill-worker"
+
+    echo "==> [$((SECONDS - t0)) s] cluster faults: the last worker killed mid-sweep (--worker-timeout 3), then the scheduler"
+    out=$WORK/cut-short
+    client "${FAULT[@]}" "$address" --worker-timeout 3 --out "$out" >"$WORK/no-worker.log" 2>"$WORK/no-worker.err" &
+    sweep=$!
+    wait_rows "$out" 1
+    slay "$w2"
+    status=0
+    wait "$sweep" || status=$?
+    kept=$(rows_in "$out")
+    [ "$status" = 1 ] && [ "$kept" -lt "$N_SWEEP" ] || fail "exit status $status with $kept rows kept"
+    echo "    the last worker killed: exit status $status, $kept of $N_SWEEP rows kept"
+    check one-line "$WORK/no-worker.err" "no worker left at the scheduler" "runs are kept in"
+    worker fw3 "$address"
+    client "${FAULT[@]}" "$address" --out "$out" >"$WORK/no-scheduler.log" 2>"$WORK/no-scheduler.err" &
+    sweep=$!
+    wait_rows "$out" $((kept + 1))
+    slay "$f1"
+    status=0
+    wait "$sweep" || status=$?
+    resumed=$(grep -o "[0-9]* of $N_SWEEP runs from" "$WORK/no-scheduler.log" || true)
+    kept=$(rows_in "$out")
+    [ "$status" = 1 ] && [ "$kept" -lt "$N_SWEEP" ] || fail "exit status $status with $kept rows kept"
+    echo "    the same command with a new worker (${resumed:-nothing} the cache), its scheduler killed: exit status $status, $kept of $N_SWEEP rows kept"
+    check one-line "$WORK/no-scheduler.err" "lost the connection to the scheduler" "runs are kept in"
+    kill "$wpid" 2>/dev/null || true
+    scheduler f2
+    worker fw4 "$address"
+    client "${FAULT[@]}" "$address" --out "$out" >"$WORK/resume.log" 2>&1 ||
+        fail "the rerun did not resume: $(tail -3 "$WORK/resume.log")"
+    echo "    the same command on a new scheduler: $(grep -o "[0-9]* of $N_SWEEP runs from [^ ]*" "$WORK/resume.log"), $(grep -o "sweep: [0-9]* runs in" "$WORK/resume.log" | cut -d' ' -f2) computed"
+    check same sweep "$WORK/local/sweep" "$out"
+
+    echo "==> [$((SECONDS - t0)) s] cluster faults: no worker, and a worker with a runner of another version"
+    kill "$wpid"
+    wait "$wpid" 2>/dev/null || true
+    status=0
+    client "${FAULT[@]}" "$address" --worker-timeout 2 --out "$WORK/none" >/dev/null 2>"$WORK/none.err" ||
+        status=$?
+    [ "$status" = 1 ] || fail "exit status $status without a worker"
+    check one-line "$WORK/none.err" "no worker joined the scheduler" "within 2 s"
+    printf '#!/bin/sh\necho "cosim-run 0.0.0-elsewhere"\n' >"$WORK/other-cosim-run"
+    chmod +x "$WORK/other-cosim-run"
+    worker fw5 "$address" env CFABC_COSIM_RUN="$WORK/other-cosim-run"
+    status=0
+    client "${FAULT[@]}" "$address" --out "$WORK/other" >/dev/null 2>"$WORK/other.err" || status=$?
+    [ "$status" = 1 ] || fail "exit status $status with a runner of another version"
+    check one-line "$WORK/other.err" "runs cosim-run 0.0.0-elsewhere, the client cosim-run"
+    [ "$(rows_in "$WORK/other")" = 0 ] || fail "a run started on a worker with another runner"
+
+}
+faults >"$WORK/faults.out" 2>&1 &
+fault_job=$!
+pids+=("$fault_job")
 
 echo "==> [$((SECONDS - t0)) s] cluster: a scheduler and two workers with the checkout hidden ($REPO an empty tmpfs)"
-scheduler s1  # they start while the reference runs
-s1=$spid
+scheduler s1
 worker w1 "$address"
-w1=$wpid
 worker w2 "$address"
-w2=$wpid
 check workers "$address" "$REPO" 2
 
-echo "==> [$((SECONDS - t0)) s] cluster: each command on a LocalCluster (the reference), then with --scheduler"
+echo "==> [$((SECONDS - t0)) s] cluster: each command with --scheduler, against the reference on a LocalCluster"
 for cmd in sweep suite sensitivity; do
-    case $cmd in
-        sweep) args=("${SWEEP[@]}") ;;
-        suite) args=("${SUITE[@]}") ;;
-        sensitivity) args=("${SENSITIVITY[@]}") ;;
-    esac
-    client "${args[@]}" --workers 1 --out "$WORK/local/$cmd" >"$WORK/local-$cmd.log" 2>&1 ||
-        fail "$cmd on a LocalCluster: $(tail -3 "$WORK/local-$cmd.log")"
+    command_args "$cmd"
     client "${args[@]}" --scheduler "$address" --out "$WORK/remote/$cmd" >"$WORK/remote-$cmd.log" 2>&1 ||
         fail "$cmd with --scheduler: $(tail -3 "$WORK/remote-$cmd.log")"
+done
+wait "$ref" || fail "the reference on a LocalCluster failed: $(tail -3 "$WORK"/local-*.log)"
+for cmd in sweep suite sensitivity; do
     check same "$cmd" "$WORK/local/$cmd" "$WORK/remote/$cmd"
 done
 
-echo "==> [$((SECONDS - t0)) s] cluster faults: a worker killed (SIGKILL) in the middle of a sweep"
-client "${SWEEP[@]}" --scheduler "$address" --out "$WORK/kill-worker" >"$WORK/kill-worker.log" 2>&1 &
-sweep=$!
-wait_rows "$WORK/kill-worker" 1
-slay "$w1"
-echo "    killed worker w1 (pid $w1) with $(rows_in "$WORK/kill-worker") of $N_SWEEP rows in"
-wait "$sweep" || fail "the sweep did not survive the killed worker: $(tail -3 "$WORK/kill-worker.log")"
-grep -h "Remove worker" "$WORK/s1.log" | sed 's/^.* - /    scheduler: /' | cut -c1-160 | head -1
-check rows "$WORK/kill-worker" "$N_SWEEP"
-check same sweep "$WORK/local/sweep" "$WORK/kill-worker"
-
-echo "==> [$((SECONDS - t0)) s] cluster faults: the last worker killed in the middle of a sweep (--worker-timeout 3)"
-client "${SWEEP[@]}" --scheduler "$address" --worker-timeout 3 --out "$WORK/kill-all" >"$WORK/kill-all.log" \
-    2>"$WORK/kill-all.err" &
-sweep=$!
-wait_rows "$WORK/kill-all" 1
-slay "$w2"
-status=0
-wait "$sweep" || status=$?
-kept=$(rows_in "$WORK/kill-all")
-[ "$status" != 0 ] && [ "$kept" -lt "$N_SWEEP" ] || fail "exit status $status with $kept rows kept"
-echo "    exit status $status, $kept of $N_SWEEP rows kept"
-check one-line "$WORK/kill-all.err" "no worker left at the scheduler" "runs are kept in"
-worker w3 "$address"
-client "${SWEEP[@]}" --scheduler "$address" --out "$WORK/kill-all" >"$WORK/resume-all.log" 2>&1 ||
-    fail "the rerun did not resume: $(tail -3 "$WORK/resume-all.log")"
-echo "    rerun with a new worker: $(grep -o "[0-9]* of $N_SWEEP runs from [^ ]*" "$WORK/resume-all.log")"
-check same sweep "$WORK/local/sweep" "$WORK/kill-all"
-
-echo "==> [$((SECONDS - t0)) s] cluster faults: the scheduler killed (SIGKILL) in the middle of a sweep"
-client "${SWEEP[@]}" --scheduler "$address" --out "$WORK/kill-scheduler" >"$WORK/kill-scheduler.log" \
-    2>"$WORK/kill-scheduler.err" &
-sweep=$!
-wait_rows "$WORK/kill-scheduler" 1
-slay "$s1"
-status=0
-wait "$sweep" || status=$?
-kept=$(rows_in "$WORK/kill-scheduler")
-[ "$status" != 0 ] || fail "the sweep exited 0 without its scheduler"
-[ "$kept" -ge 1 ] && [ "$kept" -lt "$N_SWEEP" ] || fail "$kept rows kept"
-echo "    exit status $status, $kept of $N_SWEEP rows kept"
-check one-line "$WORK/kill-scheduler.err" "lost the connection to the scheduler" "runs are kept in"
-kill "$wpid" 2>/dev/null || true
-scheduler s2
-worker w4 "$address"
-client "${SWEEP[@]}" --scheduler "$address" --out "$WORK/kill-scheduler" >"$WORK/resume.log" 2>&1 ||
-    fail "the rerun did not resume: $(tail -3 "$WORK/resume.log")"
-echo "    rerun on a new scheduler: $(grep -o "[0-9]* of $N_SWEEP runs from [^ ]*" "$WORK/resume.log")"
-check same sweep "$WORK/local/sweep" "$WORK/kill-scheduler"
-
-echo "==> [$((SECONDS - t0)) s] cluster faults: no worker, and a worker with a runner of another version"
-kill "$wpid"
-wait "$wpid" 2>/dev/null || true
-status=0
-client "${SWEEP[@]}" --scheduler "$address" --worker-timeout 2 --out "$WORK/none" >/dev/null 2>"$WORK/none.err" ||
-    status=$?
-[ "$status" = 1 ] || fail "exit status $status without a worker"
-check one-line "$WORK/none.err" "no worker joined the scheduler" "within 2 s"
-printf '#!/bin/sh\necho "cosim-run 0.0.0-elsewhere"\n' >"$WORK/other-cosim-run"
-chmod +x "$WORK/other-cosim-run"
-worker w5 "$address" env CFABC_COSIM_RUN="$WORK/other-cosim-run"
-status=0
-client "${SWEEP[@]}" --scheduler "$address" --out "$WORK/other" >/dev/null 2>"$WORK/other.err" || status=$?
-[ "$status" = 1 ] || fail "exit status $status with a runner of another version"
-check one-line "$WORK/other.err" "runs cosim-run 0.0.0-elsewhere, the client cosim-run"
-[ "$(rows_in "$WORK/other")" = 0 ] || fail "a run started on a worker with another runner"
+wait "$fault_job" || { cat "$WORK/faults.out"; fail "the fault tests"; }
+cat "$WORK/faults.out"
 
 echo "==> [$((SECONDS - t0)) s] cluster test passed in $((SECONDS - t0)) s"
