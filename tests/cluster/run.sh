@@ -59,6 +59,7 @@ import sys, zipfile
 names = zipfile.ZipFile(sys.argv[1]).namelist()
 runner = [n for n in names if n.endswith(".data/scripts/cosim-run")]
 assert runner and "cfabc_study/cluster.py" in names, names
+assert not [n for n in names if n.endswith(".pyc")], names
 print(f"    {sys.argv[1].rsplit('/', 1)[-1]}: {len(names)} files, the runner as {runner[0]}; the source tree unchanged")
 EOF
 
