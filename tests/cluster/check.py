@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -106,3 +107,9 @@ if __name__ == "__main__":
     if len(sys.argv) < 2 or sys.argv[1] not in commands:
         fail(__doc__)
     commands[sys.argv[1]](*sys.argv[2:])
+    # The verdict is printed. Skip the interpreter's teardown: pyarrow's thread pool was seen
+    # to abort in it now and then ("terminate called without an active exception", SIGABRT
+    # after a table compared equal), which says nothing about the cluster under test.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
